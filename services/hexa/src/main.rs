@@ -1,1 +1,5 @@
-fn main() {}
+//! `hexa`: one command for the hexa stack. See `hexa --help`.
+
+fn main() -> std::process::ExitCode {
+    hexa::cli::main()
+}

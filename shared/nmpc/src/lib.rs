@@ -1,1 +1,45 @@
-//! placeholder
+//! The paper's nonlinear MPC (eqs. 38–45, Table 5), solved by SQP with Clarabel QPs.
+//!
+//! **Problem.** Direct multiple shooting over `N` samples of `t_s`:
+//! ```text
+//! min  Σₖ₌₁ᴺ⁻¹ ½‖η_ref,k − ηₖ‖²_Q + ½‖η_ref,N − η_N‖²_{Q_T} + Σₖ₌₀ᴺ⁻¹ ½‖uₖ‖²_{Q_u} + ρ Σ sₖⱼ
+//! s.t. x₀ = x̂,  xₖ₊₁ = F(xₖ, uₖ)                       (RK4 of the model)
+//!      |uₖ| ≤ u_max,  |uₖ − uₖ₋₁| ≤ du_max,  u₋₁ = last applied command
+//!      ‖pₖ − oⱼ(tₖ)‖ ≥ rⱼ + r_safe + margin − sₖⱼ,  sₖⱼ ≥ 0   (k = 1..N)
+//! ```
+//! with the **true distance** (not the paper's squared one), obstacles `oⱼ(t)` extrapolated
+//! from their measured velocity, and an exact L1 penalty `ρ` on the slacks so every QP is
+//! feasible (the hard-constrained problem is not, under noise).
+//!
+//! **SQP.** Each iteration linearises the dynamics (exact RK4 Jacobians) and the distance
+//! constraints at the current iterate, solves the QP ([`ocp_qp`]) and takes the full step.
+//! The cost is quadratic in the state, so the Gauss–Newton Hessian is exact for it. Convergence
+//! is declared from the KKT conditions of the nonlinear problem at the new iterate, using the
+//! QP's multipliers: constraint residual ≤ `primal_tolerance` and Lagrangian gradient with the
+//! new Jacobians ≤ `dual_tolerance` — so a converged tick needs no confirming extra QP.
+//! Ticks are warm-started from the previous plan shifted by the elapsed samples.
+//!
+//! **Outcome.** Every tick ends [`TickOutcome::Converged`], `IterationLimit`, `TimeLimit`
+//! (never on a lockstep clock) or `SolverFailure`; the command is the plan's first input
+//! (inputs projected so bounds and rates hold exactly, states rolled out with the model), or
+//! on failure the previous plan's next input, then zero velocity (hover).
+
+#![warn(missing_docs)]
+
+mod clarabel_backend;
+mod controller;
+mod csc;
+pub mod obstacles;
+pub mod ocp_qp;
+mod outcome;
+mod plan;
+mod settings;
+
+pub use clarabel_backend::ClarabelBackend;
+pub use controller::{
+    BuildError, Deadline, Nmpc, Pose, TickError, TickInput, TickResult, wrap_angle,
+};
+pub use obstacles::ObstacleEstimate;
+pub use outcome::{CommandMode, Telemetry, TickOutcome};
+pub use plan::{Plan, project_inputs};
+pub use settings::{NmpcSettings, QpBackendKind, QpSettings, SettingsError};

@@ -1,1 +1,265 @@
-//! placeholder
+//! Scenario files: what a run flies, against what, under which disturbances.
+//!
+//! A scenario (TOML, every table `deny_unknown_fields`) fixes the run length and control
+//! period, the seed, the initial state, the plant model and the controller model with its
+//! settings (they may differ: model mismatch is what identification is for), measurement
+//! noise per state group, wind, the reference trajectory and the obstacles. Model paths are
+//! relative to the scenario file. See `deploy/scenarios/paper-sim.toml`, which documents every
+//! key.
+
+#![warn(missing_docs)]
+
+mod disturbances;
+mod obstacles;
+mod reference;
+
+pub use disturbances::{Noise, NoiseSpec, WindSpec};
+pub use obstacles::{Axis, Motion, ObstacleSpec};
+pub use reference::{Reference, SineSum, SineTerm, Waypoint};
+
+use hexa_model::{ModelError, ModelFile, State, VehicleModel};
+use hexa_nmpc::NmpcSettings;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Why a scenario could not be used. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML does not match the schema (the message names the key and line).
+    #[error("scenario {path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value is out of its domain.
+    #[error("scenario {path}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Names the field and what is wrong.
+        message: String,
+    },
+    /// A model file it refers to is broken.
+    #[error("scenario {path}: {source}")]
+    Model {
+        /// The scenario file.
+        path: PathBuf,
+        /// The model's error (names the model file and field).
+        source: ModelError,
+    },
+}
+
+/// `[run]`: length, period, seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Simulated duration \[s\].
+    pub duration_s: f64,
+    /// Control period \[s\] (the controller's sample time by default).
+    #[serde(default = "default_period")]
+    pub period_s: f64,
+    /// Plant integration substep \[s\]; the period must be a whole number of substeps.
+    #[serde(default = "default_substep")]
+    pub plant_substep_s: f64,
+    /// Seed of every random stream (noise, wind).
+    #[serde(default)]
+    pub seed: u64,
+    /// Tracking metrics are taken over `t ≥ metrics_from_s` \[s\].
+    #[serde(default = "default_metrics_from")]
+    pub metrics_from_s: f64,
+}
+
+fn default_period() -> f64 {
+    0.1
+}
+fn default_substep() -> f64 {
+    0.01
+}
+fn default_metrics_from() -> f64 {
+    20.0
+}
+
+/// `[initial]`: the plant's state at t = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// `[x, y, z, ψ]` \[m, rad\].
+    pub pose: [f64; 4],
+    /// `[μ_l, μ_m, μ_n, ω]` \[m/s, rad/s\].
+    #[serde(default)]
+    pub velocity: [f64; 4],
+}
+
+/// `[plant]`: the simulated vehicle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// Model file, relative to the scenario.
+    pub model: PathBuf,
+}
+
+/// `[controller]`: the NMPC's model and settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// Model file, relative to the scenario.
+    pub model: PathBuf,
+    /// NMPC settings; absent keys take the paper's values.
+    #[serde(default)]
+    pub nmpc: NmpcSettings,
+}
+
+/// The file form of a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Name shown in summaries.
+    pub name: String,
+    /// One line on what it is for.
+    #[serde(default)]
+    pub description: String,
+    /// Length, period, seed.
+    pub run: RunSpec,
+    /// Initial state.
+    pub initial: InitialSpec,
+    /// The simulated vehicle.
+    pub plant: PlantSpec,
+    /// The controller.
+    pub controller: ControllerSpec,
+    /// Measurement noise.
+    #[serde(default)]
+    pub noise: NoiseSpec,
+    /// Wind.
+    #[serde(default)]
+    pub wind: WindSpec,
+    /// The reference trajectory.
+    pub reference: Reference,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+}
+
+/// A loaded, validated scenario with its models.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The file's content.
+    pub spec: ScenarioFile,
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// The plant's model.
+    pub plant_model: VehicleModel,
+    /// The controller's model.
+    pub controller_model: VehicleModel,
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario and the models it names.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses scenario text; `path` names it in errors and anchors relative model paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let spec: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        spec.validate().map_err(|message| ScenarioError::Invalid {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let load = |p: &Path| {
+            ModelFile::load(&base.join(p)).map_err(|source| ScenarioError::Model {
+                path: path.to_path_buf(),
+                source,
+            })
+        };
+        Ok(Self {
+            plant_model: load(&spec.plant.model)?,
+            controller_model: load(&spec.controller.model)?,
+            path: path.to_path_buf(),
+            spec,
+        })
+    }
+
+    /// The initial state `[pose; velocity]`.
+    pub fn initial_state(&self) -> State {
+        let i = &self.spec.initial;
+        State::from_iterator(i.pose.iter().chain(&i.velocity).copied())
+    }
+
+    /// Number of control ticks in the run.
+    pub fn ticks(&self) -> usize {
+        (self.spec.run.duration_s / self.spec.run.period_s).round() as usize
+    }
+
+    /// Plant substeps per control period.
+    pub fn substeps_per_period(&self) -> usize {
+        (self.spec.run.period_s / self.spec.run.plant_substep_s).round() as usize
+    }
+}
+
+impl ScenarioFile {
+    /// Checks every value's domain; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let r = &self.run;
+        if !(r.duration_s.is_finite() && r.duration_s > 0.0) {
+            return Err("run.duration_s: must be a positive number".into());
+        }
+        if !(r.period_s.is_finite() && r.period_s > 0.0) {
+            return Err("run.period_s: must be a positive number".into());
+        }
+        if !(r.plant_substep_s.is_finite() && r.plant_substep_s > 0.0) {
+            return Err("run.plant_substep_s: must be a positive number".into());
+        }
+        let ratio = r.period_s / r.plant_substep_s;
+        if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
+            return Err(
+                "run.plant_substep_s: run.period_s must be a whole number of substeps".into(),
+            );
+        }
+        if !r.metrics_from_s.is_finite() {
+            return Err("run.metrics_from_s: must be finite".into());
+        }
+        if !self
+            .initial
+            .pose
+            .iter()
+            .chain(&self.initial.velocity)
+            .all(|v| v.is_finite())
+        {
+            return Err("initial: pose and velocity must be finite".into());
+        }
+        self.controller
+            .nmpc
+            .validate()
+            .map_err(|e| format!("controller.nmpc.{}: {}", e.field, e.reason))?;
+        self.noise.validate()?;
+        self.wind.validate()?;
+        self.reference.validate()?;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            o.validate(i)?;
+        }
+        let mut ids: Vec<u32> = self.obstacles.iter().map(|o| o.id).collect();
+        ids.sort_unstable();
+        if ids.windows(2).any(|w| w[0] == w[1]) {
+            return Err("obstacles: ids must be unique".into());
+        }
+        Ok(())
+    }
+}

@@ -1,1 +1,21 @@
-//! placeholder
+//! The closed loop in one process: plant, obstacles, noise, wind and the NMPC on a lockstep
+//! clock, and the run metrics.
+//!
+//! Contract: for a given scenario (and so seed) [`run_lockstep`] is deterministic — it never
+//! reads the clock except to *measure* solve time, which feeds only the solve-time figures.
+//! The plant integrates RK4 at `plant_substep_s` holding each command for one period;
+//! measurement noise and wind gusts draw from separate seeded ChaCha streams.
+
+#![warn(missing_docs)]
+
+mod closed_loop;
+mod metrics;
+mod plant;
+mod random;
+
+pub use closed_loop::{
+    Progress, SimError, SimResult, TickRecord, obstacles_at, reference_window, run_lockstep,
+};
+pub use metrics::{Metrics, MetricsAccumulator, SolveTimes};
+pub use plant::{Plant, TrueSample};
+pub use random::{MeasurementNoise, Wind};

@@ -1,0 +1,73 @@
+//! Argument parsing and dispatch.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// hexa — NMPC for a hexacopter with collision avoidance (Recalde et al. 2022, as software).
+#[derive(Debug, Parser)]
+#[command(name = "hexa", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Fly a scenario in one process on a lockstep clock (deterministic for its seed) and
+    /// print a summary.
+    Sim(SimArgs),
+    /// Solve one optimal-control problem (JSON) to convergence and print plan, cost and status.
+    Solve(SolveArgs),
+}
+
+/// `hexa sim`.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Scenario file (TOML), e.g. deploy/scenarios/paper-sim.toml.
+    pub scenario: PathBuf,
+    /// Write the metrics as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write the true trajectory (t, x, y, z, psi, mu_l, mu_m, mu_n, omega) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub trajectory_csv: Option<PathBuf>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// No progress line on stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `hexa solve`.
+#[derive(Debug, clap::Args)]
+pub struct SolveArgs {
+    /// Problem file (JSON): see `hexa solve --help` and deploy/problems/example.json.
+    ///
+    /// Keys: `model` (path to a model TOML), `x0` [8], `last_command` [4], `time_s`,
+    /// `reference` (N poses [x, y, z, psi] for k = 1..N), `obstacles` ([{position, velocity,
+    /// radius}]), `settings` (NMPC settings, any subset).
+    pub problem: PathBuf,
+    /// SQP iteration limit for "to convergence".
+    #[arg(long, default_value_t = 100)]
+    pub max_iterations: usize,
+}
+
+/// Parses the process arguments and runs the subcommand; errors go to stderr with exit 1.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sim(args) => crate::sim_cmd::run(&args),
+        Command::Solve(args) => crate::solve_cmd::run(&args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("hexa: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

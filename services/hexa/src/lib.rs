@@ -1,0 +1,11 @@
+//! The `hexa` command as a library: each subcommand is a module with a `run` taking its
+//! parsed arguments, so tests drive them in-process.
+//!
+//! * `hexa sim SCENARIO [--json FILE]` — the closed loop in one process, lockstep clock;
+//! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON.
+
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod sim_cmd;
+pub mod solve_cmd;

@@ -1,0 +1,47 @@
+//! `hexa sim`: the closed loop in one process.
+
+use crate::cli::SimArgs;
+use anyhow::Context;
+use hexa_scenario::Scenario;
+use std::io::Write;
+use std::process::ExitCode;
+
+/// Runs `hexa sim`.
+pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(seed) = args.seed {
+        scenario.spec.run.seed = seed;
+    }
+    let quiet = args.quiet;
+    let result = hexa_sim::run_lockstep(&scenario, |p| {
+        if !quiet {
+            eprint!(
+                "\r  t = {:6.1} / {:.0} s   solve {:6.2} ms ",
+                p.t_s, p.duration_s, p.last_solve_ms
+            );
+            let _ = std::io::stderr().flush();
+        }
+    })?;
+    if !quiet {
+        eprintln!();
+    }
+    println!("{}", result.metrics.summary());
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&result.metrics)?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("writing metrics to {}", path.display()))?;
+    }
+    if let Some(path) = &args.trajectory_csv {
+        let mut out = String::from("t_s,x,y,z,psi,mu_l,mu_m,mu_n,omega\n");
+        for s in &result.trajectory {
+            out.push_str(&format!("{}", s.t_s));
+            for v in s.x.iter() {
+                out.push_str(&format!(",{v}"));
+            }
+            out.push('\n');
+        }
+        std::fs::write(path, out)
+            .with_context(|| format!("writing trajectory to {}", path.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

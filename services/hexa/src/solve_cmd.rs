@@ -1,0 +1,132 @@
+//! `hexa solve`: one OCP solved to convergence, for debugging and for comparing solvers.
+
+use crate::cli::SolveArgs;
+use anyhow::{Context, bail};
+use hexa_model::{Input, ModelFile, State};
+use hexa_nmpc::{Deadline, Nmpc, NmpcSettings, ObstacleEstimate, Pose, TickInput};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The problem file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Problem {
+    /// Model file, relative to the problem file.
+    pub model: PathBuf,
+    /// Time of `x0` \[s\] (obstacle predictions start here).
+    #[serde(default)]
+    pub time_s: f64,
+    /// Initial state.
+    pub x0: [f64; 8],
+    /// Last applied command (the first rate limit starts from it).
+    #[serde(default)]
+    pub last_command: [f64; 4],
+    /// Reference poses for k = 1..N.
+    pub reference: Vec<[f64; 4]>,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleEstimate>,
+    /// NMPC settings (absent keys: the paper's values; the horizon must match the reference).
+    #[serde(default)]
+    pub settings: Option<NmpcSettings>,
+}
+
+/// The printed answer.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Answer {
+    /// `converged`, `iteration-limit`, `time-limit` or `solver-failure`.
+    pub status: hexa_nmpc::TickOutcome,
+    /// QP backend.
+    pub backend: String,
+    /// SQP iterations.
+    pub sqp_iterations: u32,
+    /// Interior-point iterations.
+    pub qp_iterations: u32,
+    /// Objective of the plan.
+    pub cost: f64,
+    /// Largest obstacle slack.
+    pub max_slack: f64,
+    /// Largest clearance shortfall of the plan \[m\].
+    pub constraint_violation: f64,
+    /// Nonlinear constraint residual at the last iterate.
+    pub primal_residual: f64,
+    /// Lagrangian gradient residual at the last iterate.
+    pub dual_residual: f64,
+    /// Wall time \[ms\].
+    pub solve_time_ms: f64,
+    /// Stage times \[s\].
+    pub t: Vec<f64>,
+    /// Predicted states `x₀..x_N`.
+    pub x: Vec<[f64; 8]>,
+    /// Inputs `u₀..u_{N−1}`.
+    pub u: Vec<[f64; 4]>,
+}
+
+/// Solves a parsed problem; `base` anchors the model path.
+pub fn solve(
+    problem: &Problem,
+    base: &std::path::Path,
+    args: &SolveArgs,
+) -> anyhow::Result<Answer> {
+    let model = ModelFile::load(&base.join(&problem.model))?;
+    let mut settings = problem.settings.clone().unwrap_or_default();
+    settings.max_sqp_iterations = args.max_iterations;
+    if settings.horizon != problem.reference.len() {
+        bail!(
+            "reference: {} poses given but settings.horizon is {}",
+            problem.reference.len(),
+            settings.horizon
+        );
+    }
+    let mut nmpc = Nmpc::new(model, settings.clone())?;
+    let reference: Vec<Pose> = problem.reference.iter().map(|p| Pose::from(*p)).collect();
+    let input = TickInput {
+        time_s: problem.time_s,
+        state: State::from(problem.x0),
+        last_command: Input::from(problem.last_command),
+        reference: &reference,
+        obstacles: &problem.obstacles,
+    };
+    let result = nmpc.tick(&input, Deadline::IterationsOnly)?;
+    let tel = result.telemetry;
+    let Some(plan) = nmpc.plan() else {
+        bail!(
+            "the solver failed and no plan exists (status {:?})",
+            tel.outcome
+        );
+    };
+    Ok(Answer {
+        status: tel.outcome,
+        backend: nmpc.backend_name().to_string(),
+        sqp_iterations: tel.sqp_iterations,
+        qp_iterations: tel.qp_iterations,
+        cost: tel.cost,
+        max_slack: tel.max_slack,
+        constraint_violation: tel.constraint_violation,
+        primal_residual: tel.primal_residual,
+        dual_residual: tel.dual_residual,
+        solve_time_ms: tel.solve_time_s * 1e3,
+        t: (0..=settings.horizon)
+            .map(|k| plan.t0_s + k as f64 * settings.sample_time_s)
+            .collect(),
+        x: plan.x.iter().map(|x| (*x).into()).collect(),
+        u: plan.u.iter().map(|u| (*u).into()).collect(),
+    })
+}
+
+/// Runs `hexa solve`.
+pub fn run(args: &SolveArgs) -> anyhow::Result<ExitCode> {
+    let text = std::fs::read_to_string(&args.problem)
+        .with_context(|| format!("reading {}", args.problem.display()))?;
+    let problem: Problem = serde_json::from_str(&text)
+        .with_context(|| format!("problem file {}", args.problem.display()))?;
+    let base = args.problem.parent().unwrap_or(std::path::Path::new("."));
+    let answer = solve(&problem, base, args)?;
+    println!("{}", serde_json::to_string_pretty(&answer)?);
+    Ok(if answer.status == hexa_nmpc::TickOutcome::SolverFailure {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
+}

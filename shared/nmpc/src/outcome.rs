@@ -1,0 +1,63 @@
+//! What a tick produced: the typed outcome, the command's mode, and the figures for telemetry.
+
+use serde::{Deserialize, Serialize};
+
+/// How the SQP ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TickOutcome {
+    /// The KKT residuals of the nonlinear problem met the tolerances.
+    Converged,
+    /// The SQP iteration limit ended the tick; the last QP's plan is used.
+    IterationLimit,
+    /// The wall-time limit ended the tick; the last QP's plan is used.
+    TimeLimit,
+    /// No QP of this tick succeeded; the fallback command is used.
+    SolverFailure,
+}
+
+/// What the command is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CommandMode {
+    /// The first input of this tick's plan.
+    Tracking,
+    /// The next input of the previous plan (the solver failed this tick).
+    Fallback,
+    /// Zero velocity: no plan is left.
+    Hover,
+}
+
+/// Figures of one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    /// How the SQP ended.
+    pub outcome: TickOutcome,
+    /// What the command is.
+    pub mode: CommandMode,
+    /// Wall time of the whole tick \[s\] (linearisation, QPs, roll-out).
+    pub solve_time_s: f64,
+    /// SQP iterations (QPs attempted).
+    pub sqp_iterations: u32,
+    /// Interior-point iterations summed over the QPs.
+    pub qp_iterations: u32,
+    /// QPs that failed this tick.
+    pub qp_failures: u32,
+    /// Objective of the returned plan: tracking + input cost + penalty on clearance shortfall.
+    pub cost: f64,
+    /// Largest obstacle slack of the last QP \[m\].
+    pub max_slack: f64,
+    /// Largest shortfall of the returned plan below the planned clearance
+    /// (`r_i + r_safe + margin − distance`, 0 when met) \[m\].
+    pub constraint_violation: f64,
+    /// Smallest predicted distance to an obstacle surface over the plan \[m\] (∞ without any).
+    pub min_predicted_clearance: f64,
+    /// Nonlinear-constraint residual at the last iterate.
+    pub primal_residual: f64,
+    /// Lagrangian-gradient residual at the last iterate.
+    pub dual_residual: f64,
+    /// Obstacles given the QP's slots.
+    pub obstacles_considered: u32,
+    /// Obstacles refused as invalid (non-finite, negative radius).
+    pub obstacles_rejected: u32,
+}

@@ -1,0 +1,53 @@
+//! A plan: inputs that meet the bounds and rate limits exactly, and the states the model
+//! predicts for them.
+
+use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
+
+/// The predicted trajectory `x₀..x_N` under `u₀..u_{N−1}`, starting at `t0_s`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Time of `x₀` \[s\].
+    pub t0_s: f64,
+    /// Predicted states.
+    pub x: Vec<State>,
+    /// Inputs.
+    pub u: Vec<Input>,
+}
+
+impl Plan {
+    /// A plan of horizon `n` filled with zeros.
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            t0_s: 0.0,
+            x: vec![State::zeros(); n + 1],
+            u: vec![Input::zeros(); n],
+        }
+    }
+
+    /// Re-computes the states from `x[0]` with the model, so the dynamics hold to rounding.
+    pub fn roll_out(&mut self, model: &VehicleModel, rk: &Rk4) {
+        let d = Disturbance::zeros();
+        for k in 0..self.u.len() {
+            self.x[k + 1] = rk.step(model, &self.x[k], &self.u[k], &d);
+        }
+    }
+}
+
+/// Clamps each input into `[−u_max, u_max] ∩ [u_{k−1} − du, u_{k−1} + du]`, in order from
+/// `u_prev`, so the bounds and rates hold exactly. When the two intervals do not meet (an
+/// out-of-bounds `u_prev`), the bound wins.
+pub fn project_inputs(u: &mut [Input], u_prev: &Input, u_max: &Input, du_max: &Input) {
+    let mut prev = *u_prev;
+    for uk in u.iter_mut() {
+        for i in 0..uk.len() {
+            let lo = (-u_max[i]).max(prev[i] - du_max[i]);
+            let hi = u_max[i].min(prev[i] + du_max[i]);
+            uk[i] = if lo <= hi {
+                uk[i].clamp(lo, hi)
+            } else {
+                prev[i].clamp(-u_max[i], u_max[i])
+            };
+        }
+        prev = *uk;
+    }
+}

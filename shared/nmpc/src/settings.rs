@@ -1,0 +1,202 @@
+//! Controller settings with the paper's values (Table 5) as defaults, and their validation.
+
+use hexa_model::{Input, NU, NX};
+use serde::{Deserialize, Serialize};
+
+/// Which QP solver the SQP hands its subproblems to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpBackendKind {
+    /// Clarabel's sparse interior-point method on the whole KKT system.
+    #[default]
+    Clarabel,
+}
+
+/// Settings of the QP solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QpSettings {
+    /// The backend.
+    pub backend: QpBackendKind,
+    /// Feasibility and duality-gap tolerance of the interior-point method.
+    pub tolerance: f64,
+    /// Interior-point iteration limit per QP.
+    pub max_iterations: u32,
+}
+
+impl Default for QpSettings {
+    fn default() -> Self {
+        Self {
+            backend: QpBackendKind::Clarabel,
+            tolerance: 1e-7,
+            max_iterations: 50,
+        }
+    }
+}
+
+/// Settings of the NMPC. Structural ones (horizon, obstacle slots, integrator) are fixed when the
+/// controller is built; weights, bounds and limits may be changed between ticks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NmpcSettings {
+    /// Horizon length `N` (stages).
+    pub horizon: usize,
+    /// Sample time `t_s` \[s\].
+    pub sample_time_s: f64,
+    /// RK4 substeps per sample in the prediction model.
+    pub rk4_substeps: usize,
+    /// Stage weights on the pose error `[x, y, z, ψ]` (`Q_t`, diagonal).
+    pub pose_weight: [f64; 4],
+    /// Terminal weights on the pose error (`Q_T`, diagonal).
+    pub terminal_pose_weight: [f64; 4],
+    /// Weights on the input (`Q_u`, diagonal).
+    pub input_weight: [f64; 4],
+    /// Input bounds `|u_i| ≤ u_max_i` \[m/s, rad/s\].
+    pub input_max: [f64; 4],
+    /// Rate limits `|u_i(k+1) − u_i(k)| ≤ du_max_i` per sample, including the step from the
+    /// last applied command.
+    pub input_rate_max: [f64; 4],
+    /// The vehicle's safety radius `r_safe` \[m\]: the plant must stay `r_i + r_safe` away.
+    pub safety_radius_m: f64,
+    /// Extra clearance the controller plans with, absorbing measurement noise and the chord
+    /// between samples \[m\].
+    pub safety_margin_m: f64,
+    /// Exact-penalty weight on the obstacle slacks (must exceed the constraints' multipliers).
+    pub slack_penalty: f64,
+    /// Obstacles considered per tick (the nearest to the predicted path); fixes the QP size.
+    pub obstacle_slots: usize,
+    /// SQP iteration limit per tick.
+    pub max_sqp_iterations: usize,
+    /// Wall-time limit per tick \[s\] (ignored on a lockstep clock).
+    pub max_solve_time_s: f64,
+    /// Converged when the nonlinear constraints are met to this (dynamics defect, obstacle
+    /// distance beyond the slack) at the new iterate.
+    pub primal_tolerance: f64,
+    /// Converged when the Lagrangian's gradient with the new Jacobians is below this.
+    pub dual_tolerance: f64,
+    /// The QP solver.
+    pub qp: QpSettings,
+}
+
+impl Default for NmpcSettings {
+    fn default() -> Self {
+        Self {
+            horizon: 20,
+            sample_time_s: 0.1,
+            rk4_substeps: 1,
+            pose_weight: [1.0; 4],
+            terminal_pose_weight: [1.0; 4],
+            input_weight: [0.005; 4],
+            input_max: [1.0, 1.0, 1.0, 1.5],
+            input_rate_max: [0.05; 4],
+            safety_radius_m: 0.4,
+            safety_margin_m: 0.1,
+            slack_penalty: 1000.0,
+            obstacle_slots: 8,
+            max_sqp_iterations: 3,
+            max_solve_time_s: 0.05,
+            primal_tolerance: 1e-4,
+            dual_tolerance: 1e-3,
+            qp: QpSettings::default(),
+        }
+    }
+}
+
+/// A setting outside its domain.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("NMPC setting `{field}`: {reason}")]
+pub struct SettingsError {
+    /// The setting.
+    pub field: &'static str,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl NmpcSettings {
+    /// Checks every setting's domain.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let err = |field: &'static str, reason: &str| {
+            Err(SettingsError {
+                field,
+                reason: reason.to_string(),
+            })
+        };
+        let finite_nonneg = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x >= 0.0);
+        let finite_pos = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x > 0.0);
+        if self.horizon < 1 || self.horizon > 1000 {
+            return err("horizon", "must be in 1..=1000");
+        }
+        if !(self.sample_time_s.is_finite() && self.sample_time_s > 0.0) {
+            return err("sample_time_s", "must be a positive number");
+        }
+        if self.rk4_substeps < 1 || self.rk4_substeps > 1000 {
+            return err("rk4_substeps", "must be in 1..=1000");
+        }
+        if !finite_nonneg(&self.pose_weight) {
+            return err("pose_weight", "weights must be finite and ≥ 0");
+        }
+        if !finite_nonneg(&self.terminal_pose_weight) {
+            return err("terminal_pose_weight", "weights must be finite and ≥ 0");
+        }
+        if !finite_pos(&self.input_weight) {
+            return err("input_weight", "weights must be finite and > 0");
+        }
+        if !finite_pos(&self.input_max) {
+            return err("input_max", "bounds must be finite and > 0");
+        }
+        if !finite_pos(&self.input_rate_max) {
+            return err("input_rate_max", "rate limits must be finite and > 0");
+        }
+        if !finite_nonneg(&[self.safety_radius_m]) {
+            return err("safety_radius_m", "must be finite and ≥ 0");
+        }
+        if !finite_nonneg(&[self.safety_margin_m]) {
+            return err("safety_margin_m", "must be finite and ≥ 0");
+        }
+        if !finite_pos(&[self.slack_penalty]) {
+            return err("slack_penalty", "must be finite and > 0");
+        }
+        if self.obstacle_slots > 256 {
+            return err("obstacle_slots", "must be ≤ 256");
+        }
+        if self.max_sqp_iterations < 1 {
+            return err("max_sqp_iterations", "must be ≥ 1");
+        }
+        if !finite_pos(&[self.max_solve_time_s]) {
+            return err("max_solve_time_s", "must be finite and > 0");
+        }
+        if !finite_pos(&[self.primal_tolerance, self.dual_tolerance]) {
+            return err(
+                "primal_tolerance / dual_tolerance",
+                "must be finite and > 0",
+            );
+        }
+        if !(self.qp.tolerance.is_finite() && self.qp.tolerance > 0.0 && self.qp.tolerance < 1.0) {
+            return err("qp.tolerance", "must be in (0, 1)");
+        }
+        if self.qp.max_iterations < 1 {
+            return err("qp.max_iterations", "must be ≥ 1");
+        }
+        Ok(())
+    }
+
+    /// Planned clearance from an obstacle of radius `r`: `r + r_safe + margin`.
+    pub fn required_distance(&self, obstacle_radius: f64) -> f64 {
+        obstacle_radius + self.safety_radius_m + self.safety_margin_m
+    }
+
+    /// `u_max` as a vector.
+    pub fn input_max(&self) -> Input {
+        Input::from_column_slice(&self.input_max)
+    }
+
+    /// `du_max` as a vector.
+    pub fn input_rate_max(&self) -> Input {
+        Input::from_column_slice(&self.input_rate_max)
+    }
+}
+
+const _: () = assert!(
+    NX == 8 && NU == 4,
+    "settings assume the paper's 8 states and 4 inputs"
+);
