@@ -1,6 +1,7 @@
 //! The NMPC: one tick of SQP on the multiple-shooting OCP, warm-started from the previous plan.
 
 use crate::clarabel_backend::ClarabelBackend;
+use crate::estimator::StateEstimator;
 use crate::obstacles::{ObstacleEstimate, select_nearest};
 use crate::ocp_qp::{OcpQp, OcpQpDims, OcpQpSolution, QpBackend, SoftRow};
 use crate::outcome::{CommandMode, Telemetry, TickOutcome};
@@ -84,6 +85,7 @@ pub struct Nmpc {
     qp: OcpQp,
     sol: OcpQpSolution,
     backend: Box<dyn QpBackend>,
+    estimator: StateEstimator,
     guess_x: Vec<State>,
     guess_u: Vec<Input>,
     has_guess: bool,
@@ -128,6 +130,7 @@ impl Nmpc {
             prev_soft: qp.soft.clone(),
             qp,
             backend,
+            estimator: StateEstimator::new(settings.estimator),
             guess_x: vec![State::zeros(); n + 1],
             guess_u: vec![Input::zeros(); n],
             has_guess: false,
@@ -172,6 +175,7 @@ impl Nmpc {
         self.has_guess = false;
         self.plan_valid = false;
         self.plan_age = 0;
+        self.estimator.reset();
     }
 
     /// Runs one tick.
@@ -194,6 +198,18 @@ impl Nmpc {
                 got: input.reference.len(),
             });
         }
+        let estimate = self.estimator.update(
+            &self.model,
+            &self.rk,
+            input.time_s,
+            &input.state,
+            &input.last_command,
+        );
+        let filtered = TickInput {
+            state: estimate,
+            ..*input
+        };
+        let input = &filtered;
         self.prepare_guess(input);
         self.write_costs(input);
         let rejected = input.obstacles.iter().filter(|o| !o.is_valid()).count() as u32;

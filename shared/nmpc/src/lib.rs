@@ -29,6 +29,7 @@
 mod clarabel_backend;
 mod controller;
 mod csc;
+pub mod estimator;
 pub mod obstacles;
 pub mod ocp_qp;
 mod outcome;
@@ -39,6 +40,7 @@ pub use clarabel_backend::ClarabelBackend;
 pub use controller::{
     BuildError, Deadline, Nmpc, Pose, TickError, TickInput, TickResult, wrap_angle,
 };
+pub use estimator::{EstimatorSettings, GroupStd, StateEstimator};
 pub use obstacles::ObstacleEstimate;
 pub use outcome::{CommandMode, Telemetry, TickOutcome};
 pub use plan::{Plan, project_inputs};

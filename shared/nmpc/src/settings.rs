@@ -1,5 +1,6 @@
 //! Controller settings with the paper's values (Table 5) as defaults, and their validation.
 
+use crate::estimator::EstimatorSettings;
 use hexa_model::{Input, NU, NX};
 use serde::{Deserialize, Serialize};
 
@@ -76,6 +77,8 @@ pub struct NmpcSettings {
     pub dual_tolerance: f64,
     /// The QP solver.
     pub qp: QpSettings,
+    /// The state estimator in front of the NMPC.
+    pub estimator: EstimatorSettings,
 }
 
 impl Default for NmpcSettings {
@@ -98,6 +101,7 @@ impl Default for NmpcSettings {
             primal_tolerance: 1e-4,
             dual_tolerance: 1e-3,
             qp: QpSettings::default(),
+            estimator: EstimatorSettings::default(),
         }
     }
 }
@@ -176,6 +180,9 @@ impl NmpcSettings {
         }
         if self.qp.max_iterations < 1 {
             return err("qp.max_iterations", "must be ≥ 1");
+        }
+        if let Err((field, reason)) = self.estimator.validate() {
+            return Err(SettingsError { field, reason });
         }
         Ok(())
     }
