@@ -34,6 +34,9 @@ pub struct SimArgs {
     /// Write the true trajectory (t, x, y, z, psi, mu_l, mu_m, mu_n, omega) as CSV.
     #[arg(long, value_name = "FILE")]
     pub trajectory_csv: Option<PathBuf>,
+    /// Write every control tick (time, command, outcome, solve time, iterations) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub ticks_csv: Option<PathBuf>,
     /// Override the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,

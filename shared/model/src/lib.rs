@@ -18,12 +18,14 @@ mod dynamics;
 mod file;
 mod kinematics;
 mod model;
+mod pattern;
 mod rk4;
 
 pub use dynamics::{DmdcDynamics, Dynamics, EulerLagrangeDynamics};
 pub use file::{ModelError, ModelFile};
 pub use kinematics::Kinematics;
 pub use model::VehicleModel;
+pub use pattern::JacobianPattern;
 pub use rk4::{Rk4, StepJacobians};
 
 /// Number of states: pose `η` (4) and velocities `μ` (4).

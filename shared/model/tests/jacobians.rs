@@ -213,3 +213,31 @@ fn model_file_round_trips() {
     let back = ModelFile::parse(&text, std::path::Path::new("rt")).expect("parses");
     assert_eq!(back, m);
 }
+
+#[test]
+fn discrete_jacobian_pattern_covers_every_nonzero() {
+    for (name, substeps) in [("paper-dmd.toml", 1), ("paper-el.toml", 10)] {
+        let m = model(name);
+        let pattern = m.discrete_jacobian_pattern();
+        assert!(
+            pattern.count() < NX * NX + NX * NU,
+            "{name}: some structure is found"
+        );
+        let rk = Rk4::new(0.1, substeps).expect("valid");
+        for seed in 200..260 {
+            let (x, u) = random_point(seed);
+            let (_, j) = rk.step_with_jacobians(&m, &x, &u, &Disturbance::zeros());
+            for r in 0..NX {
+                for c in 0..NX {
+                    assert!(pattern.a[r][c] || j.a[(r, c)] == 0.0, "{name} a[{r}][{c}]");
+                }
+                for c in 0..NU {
+                    assert!(pattern.b[r][c] || j.b[(r, c)] == 0.0, "{name} b[{r}][{c}]");
+                }
+            }
+        }
+    }
+    // Velocities never depend on the pose.
+    let p = model("paper-dmd.toml").discrete_jacobian_pattern();
+    assert!((4..8).all(|r| (0..4).all(|c| !p.a[r][c])));
+}

@@ -72,8 +72,10 @@ impl Layout {
 
 /// Where each changing value lives.
 struct Slots {
-    a: Vec<[[Slot; NX]; NX]>,
-    b: Vec<[[Slot; NU]; NX]>,
+    /// `(row, col, slot)` of the pattern's entries of `Aₖ`.
+    a: Vec<Vec<(usize, usize, Slot)>>,
+    /// Likewise for `Bₖ`.
+    b: Vec<Vec<(usize, usize, Slot)>>,
     g: Vec<Vec<Vec<Slot>>>,
     p_x: Vec<[Slot; NX]>,
     p_u: Vec<[Slot; NU]>,
@@ -83,6 +85,7 @@ struct Slots {
 pub struct ClarabelBackend {
     layout: Layout,
     soft_columns: Vec<usize>,
+    pattern: hexa_model::JacobianPattern,
     a: Pattern,
     p: Pattern,
     slots: Slots,
@@ -107,12 +110,23 @@ impl ClarabelBackend {
         let mut b_slots = Vec::with_capacity(n);
         for k in 0..n {
             let r = l.dyn_row(k);
-            a_slots.push(std::array::from_fn(|i| {
-                std::array::from_fn(|j| ab.entry(r + i, l.x(k) + j))
-            }));
-            b_slots.push(std::array::from_fn(|i| {
-                std::array::from_fn(|j| ab.entry(r + i, l.u(k) + j))
-            }));
+            let pat = &dims.jacobian_pattern;
+            let mut ak = Vec::new();
+            let mut bk = Vec::new();
+            for i in 0..NX {
+                for j in 0..NX {
+                    if pat.a[i][j] {
+                        ak.push((i, j, ab.entry(r + i, l.x(k) + j)));
+                    }
+                }
+                for j in 0..NU {
+                    if pat.b[i][j] {
+                        bk.push((i, j, ab.entry(r + i, l.u(k) + j)));
+                    }
+                }
+            }
+            a_slots.push(ak);
+            b_slots.push(bk);
             for i in 0..NX {
                 ones.push((ab.entry(r + i, l.x(k + 1) + i), 1.0));
             }
@@ -168,6 +182,7 @@ impl ClarabelBackend {
             b: vec![0.0; l.n_rows],
             layout: l,
             soft_columns: dims.soft_columns.clone(),
+            pattern: dims.jacobian_pattern,
             a,
             p,
             slots: Slots {
@@ -192,17 +207,27 @@ impl ClarabelBackend {
         )
     }
 
+    /// True when no entry outside the pattern is non-zero (else the sparse form would
+    /// silently drop it).
+    fn fits_pattern(&self, qp: &OcpQp) -> bool {
+        let pat = &self.pattern;
+        qp.a.iter()
+            .all(|a| (0..NX).all(|i| (0..NX).all(|j| pat.a[i][j] || a[(i, j)] == 0.0)))
+            && qp
+                .b
+                .iter()
+                .all(|b| (0..NX).all(|i| (0..NU).all(|j| pat.b[i][j] || b[(i, j)] == 0.0)))
+    }
+
     fn write(&mut self, qp: &OcpQp) {
         let l = &self.layout;
         let s = &self.slots;
         for k in 0..l.n {
-            for i in 0..NX {
-                for j in 0..NX {
-                    self.a.set(s.a[k][i][j], -qp.a[k][(i, j)]);
-                }
-                for j in 0..NU {
-                    self.a.set(s.b[k][i][j], -qp.b[k][(i, j)]);
-                }
+            for &(i, j, slot) in &s.a[k] {
+                self.a.set(slot, -qp.a[k][(i, j)]);
+            }
+            for &(i, j, slot) in &s.b[k] {
+                self.a.set(slot, -qp.b[k][(i, j)]);
             }
         }
         for k in 1..=l.n {
@@ -261,10 +286,11 @@ impl ClarabelBackend {
             .input_sparse_dropzeros(false)
             .equilibrate_enable(true)
             .max_iter(self.settings.max_iterations)
-            .tol_gap_abs(tol)
+            .tol_gap_abs(tol * 1e-3)
             .tol_gap_rel(tol)
             .tol_feas(tol)
             .tol_ktratio(tol.sqrt().min(1e-4))
+            .iterative_refinement_enable(self.settings.iterative_refinement)
             .build()
             .map_err(|e| QpError::Setup(e.to_string()))?;
         let p: &CscMatrix<f64> = &self.p.matrix;
@@ -282,7 +308,11 @@ impl QpBackend for ClarabelBackend {
         if !qp.is_finite() {
             return Err(QpError::NonFiniteData);
         }
-        debug_assert_eq!(qp.dims.soft_columns, self.soft_columns);
+        if qp.dims.soft_columns != self.soft_columns || !self.fits_pattern(qp) {
+            return Err(QpError::Setup(
+                "QP data does not fit the structure the backend was built for".into(),
+            ));
+        }
         self.write(qp);
         match self.solver.as_mut() {
             None => self.solver = Some(self.build_solver()?),

@@ -88,6 +88,10 @@ pub struct Nmpc {
     estimator: StateEstimator,
     guess_x: Vec<State>,
     guess_u: Vec<Input>,
+    guess_s: Vec<Vec<f64>>,
+    trial_x: Vec<State>,
+    trial_u: Vec<Input>,
+    trial_s: Vec<Vec<f64>>,
     has_guess: bool,
     plan: Plan,
     plan_valid: bool,
@@ -106,8 +110,20 @@ pub struct Nmpc {
 }
 
 impl Nmpc {
-    /// Builds the controller for `model` with `settings`.
+    /// Builds the controller for `model` with `settings` and the backend they name.
     pub fn new(model: VehicleModel, settings: NmpcSettings) -> Result<Self, BuildError> {
+        Self::with_backend(model, settings, |dims, qp| match qp.backend {
+            QpBackendKind::Clarabel => Box::new(ClarabelBackend::new(dims, qp)),
+        })
+    }
+
+    /// Builds the controller with a backend made by `make_backend` for the QP's dimensions
+    /// (for comparing solvers on the same problems, or wrapping one to inject faults).
+    pub fn with_backend(
+        model: VehicleModel,
+        settings: NmpcSettings,
+        make_backend: impl FnOnce(&OcpQpDims, &crate::settings::QpSettings) -> Box<dyn QpBackend>,
+    ) -> Result<Self, BuildError> {
         settings.validate()?;
         let n = settings.horizon;
         let m = settings.obstacle_slots;
@@ -118,10 +134,9 @@ impl Nmpc {
             horizon: n,
             soft_per_stage: m,
             soft_columns: vec![0, 1, 2],
+            jacobian_pattern: model.discrete_jacobian_pattern(),
         };
-        let backend: Box<dyn QpBackend> = match settings.qp.backend {
-            QpBackendKind::Clarabel => Box::new(ClarabelBackend::new(&dims, &settings.qp)),
-        };
+        let backend = make_backend(&dims, &settings.qp);
         let qp = OcpQp::new(dims.clone());
         Ok(Self {
             sol: OcpQpSolution::new(&dims),
@@ -133,6 +148,10 @@ impl Nmpc {
             estimator: StateEstimator::new(settings.estimator),
             guess_x: vec![State::zeros(); n + 1],
             guess_u: vec![Input::zeros(); n],
+            guess_s: vec![vec![0.0; m]; n],
+            trial_x: vec![State::zeros(); n + 1],
+            trial_u: vec![Input::zeros(); n],
+            trial_s: vec![vec![0.0; m]; n],
             has_guess: false,
             plan: Plan::zeros(n),
             plan_valid: false,
@@ -214,6 +233,7 @@ impl Nmpc {
         self.write_costs(input);
         let rejected = input.obstacles.iter().filter(|o| !o.is_valid()).count() as u32;
         self.choose_obstacles(input);
+        self.initial_slacks();
 
         let mut telemetry = Telemetry {
             outcome: TickOutcome::SolverFailure,
@@ -227,6 +247,7 @@ impl Nmpc {
             constraint_violation: 0.0,
             min_predicted_clearance: f64::INFINITY,
             primal_residual: f64::NAN,
+            min_step: 1.0,
             dual_residual: f64::NAN,
             obstacles_considered: self.chosen.len() as u32,
             obstacles_rejected: rejected,
@@ -270,9 +291,10 @@ impl Nmpc {
             have_iterate = true;
             telemetry.max_slack = self.sol.slack.iter().flatten().fold(0.0, |a, &s| a.max(s));
             telemetry.outcome = TickOutcome::IterationLimit;
-            // The new iterate: re-linearise there and measure the KKT residuals.
-            self.guess_x.copy_from_slice(&self.sol.x);
-            self.guess_u.copy_from_slice(&self.sol.u);
+            // Globalise: backtrack on the exact-penalty merit function, then move there.
+            let alpha = self.line_search();
+            telemetry.min_step = telemetry.min_step.min(alpha);
+            // Re-linearise at the new iterate and measure the KKT residuals there.
             std::mem::swap(&mut self.prev_a, &mut self.qp.a);
             std::mem::swap(&mut self.prev_b, &mut self.qp.b);
             std::mem::swap(&mut self.prev_soft, &mut self.qp.soft);
@@ -287,7 +309,14 @@ impl Nmpc {
             let dual = self.dual_residual();
             telemetry.primal_residual = primal;
             telemetry.dual_residual = dual;
-            if primal <= self.settings.primal_tolerance && dual <= self.settings.dual_tolerance {
+            // The dual test is relative to the multipliers' size (IPOPT's s_d scaling), so a
+            // large transient with large multipliers does not stall on an absolute threshold.
+            let dual_scale = self.multiplier_scale().max(1.0);
+            // Only a full step leaves the QP's stationarity intact at the new iterate.
+            if alpha == 1.0
+                && primal <= self.settings.primal_tolerance
+                && dual <= self.settings.dual_tolerance * dual_scale
+            {
                 telemetry.outcome = TickOutcome::Converged;
                 break;
             }
@@ -477,7 +506,7 @@ impl Nmpc {
             let p = self.guess_x[k].fixed_rows::<3>(0).into_owned();
             for j in 0..self.chosen.len() {
                 let dist = (p - self.centres[j][k]).norm();
-                worst = worst.max(self.required[j] - dist - self.sol.slack[k - 1][j]);
+                worst = worst.max(self.required[j] - dist - self.guess_s[k - 1][j]);
             }
         }
         worst
@@ -509,10 +538,124 @@ impl Nmpc {
         worst.max(soft_term(n).amax())
     }
 
+    /// The smallest slacks that make the current guess meet the obstacle rows.
+    fn initial_slacks(&mut self) {
+        for k in 1..=self.settings.horizon {
+            let p = self.guess_x[k].fixed_rows::<3>(0).into_owned();
+            for j in 0..self.settings.obstacle_slots {
+                self.guess_s[k - 1][j] = if j < self.chosen.len() {
+                    (self.required[j] - (p - self.centres[j][k]).norm()).max(0.0)
+                } else {
+                    0.0
+                };
+            }
+        }
+    }
+
+    /// Backtracking on `φ(z) = f(z) + ν ‖c(z)‖₁` along the QP step, Armijo test against the
+    /// decrease the QP predicts; moves the guess and returns the accepted step length.
+    fn line_search(&mut self) -> f64 {
+        let nu = 2.0 * self.multiplier_scale() + 1.0;
+        let phi0 = self.merit(Iterate::Guess, nu);
+        // At the QP solution the linearised constraints hold, so the model merit is f alone.
+        let predicted = phi0 - self.objective(&self.sol.x, &self.sol.u, &self.sol.slack);
+        let mut alpha = 1.0;
+        for _ in 0..6 {
+            self.set_trial(alpha);
+            let phi = self.merit(Iterate::Trial, nu);
+            if predicted <= 0.0 || phi <= phi0 - 1e-4 * alpha * predicted {
+                break;
+            }
+            alpha *= 0.5;
+        }
+        std::mem::swap(&mut self.guess_x, &mut self.trial_x);
+        std::mem::swap(&mut self.guess_u, &mut self.trial_u);
+        std::mem::swap(&mut self.guess_s, &mut self.trial_s);
+        alpha
+    }
+
+    fn set_trial(&mut self, alpha: f64) {
+        for (t, (g, q)) in self
+            .trial_x
+            .iter_mut()
+            .zip(self.guess_x.iter().zip(&self.sol.x))
+        {
+            *t = g + (q - g) * alpha;
+        }
+        for (t, (g, q)) in self
+            .trial_u
+            .iter_mut()
+            .zip(self.guess_u.iter().zip(&self.sol.u))
+        {
+            *t = g + (q - g) * alpha;
+        }
+        for (t, (g, q)) in self
+            .trial_s
+            .iter_mut()
+            .zip(self.guess_s.iter().zip(&self.sol.slack))
+        {
+            for ((ti, gi), qi) in t.iter_mut().zip(g).zip(q) {
+                *ti = gi + (qi - gi) * alpha;
+            }
+        }
+    }
+
+    /// The QP's objective (without constants) at `(x, u, s)`.
+    fn objective(&self, x: &[State], u: &[Input], s: &[Vec<f64>]) -> f64 {
+        let qp = &self.qp;
+        let mut f = 0.0;
+        for (k, xk) in x.iter().enumerate() {
+            f += 0.5 * xk.component_mul(&qp.q_diag[k]).dot(xk) + qp.q[k].dot(xk);
+        }
+        for (k, uk) in u.iter().enumerate() {
+            f += 0.5 * uk.component_mul(&qp.r_diag[k]).dot(uk) + qp.r[k].dot(uk);
+        }
+        f + qp.slack_penalty * s.iter().flatten().sum::<f64>()
+    }
+
+    /// `f + ν (Σ‖F(xₖ,uₖ) − xₖ₊₁‖₁ + Σ max(0, r − ‖p − c‖ − s) + Σ max(0, −s))`.
+    fn merit(&self, which: Iterate, nu: f64) -> f64 {
+        let (x, u, s) = match which {
+            Iterate::Guess => (&self.guess_x, &self.guess_u, &self.guess_s),
+            Iterate::Trial => (&self.trial_x, &self.trial_u, &self.trial_s),
+        };
+        let d = Disturbance::zeros();
+        let mut violation = 0.0;
+        for k in 0..self.settings.horizon {
+            let next = self.rk.step(&self.model, &x[k], &u[k], &d);
+            violation += (next - x[k + 1]).lp_norm(1);
+        }
+        for k in 1..=self.settings.horizon {
+            let p = x[k].fixed_rows::<3>(0).into_owned();
+            for j in 0..self.chosen.len() {
+                let sk = s[k - 1][j];
+                let dist = (p - self.centres[j][k]).norm();
+                violation += (self.required[j] - dist - sk).max(0.0) + (-sk).max(0.0);
+            }
+        }
+        self.objective(x, u, s) + nu * violation
+    }
+
+    /// `max(‖λ‖∞, ‖μ‖∞)` of the last QP.
+    fn multiplier_scale(&self) -> f64 {
+        let dyn_max = self
+            .sol
+            .dyn_multiplier
+            .iter()
+            .fold(0.0_f64, |a, y| a.max(y.amax()));
+        let soft_max = self
+            .sol
+            .soft_multiplier
+            .iter()
+            .flatten()
+            .fold(0.0_f64, |a, &m| a.max(m.abs()));
+        dyn_max.max(soft_max)
+    }
+
     /// Takes the last QP's inputs, makes bounds and rates exact, and rolls the model out.
     fn adopt_plan(&mut self, input: &TickInput<'_>) {
         self.plan.t0_s = input.time_s;
-        self.plan.u.copy_from_slice(&self.sol.u);
+        self.plan.u.copy_from_slice(&self.guess_u);
         project_inputs(
             &mut self.plan.u,
             &input.last_command,
@@ -584,6 +727,13 @@ impl Nmpc {
         }
         (cost, violation, clearance)
     }
+}
+
+/// Which iterate a merit evaluation reads.
+#[derive(Debug, Clone, Copy)]
+enum Iterate {
+    Guess,
+    Trial,
 }
 
 /// Wraps an angle into `(−π, π]`.

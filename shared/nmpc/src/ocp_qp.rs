@@ -12,7 +12,7 @@
 //! instance is feasible. A backend keeps its own factorisation memory between calls: the
 //! dimensions never change after construction.
 
-use hexa_model::{Input, InputJacobian, NU, NX, State, StateJacobian};
+use hexa_model::{Input, InputJacobian, JacobianPattern, NU, NX, State, StateJacobian};
 use nalgebra::SVector;
 
 /// The fixed dimensions of the QP.
@@ -24,6 +24,8 @@ pub struct OcpQpDims {
     pub soft_per_stage: usize,
     /// State components the soft rows act on (the position: `[0, 1, 2]`).
     pub soft_columns: Vec<usize>,
+    /// Entries of `Aₖ`, `Bₖ` that may be non-zero (the model's structure).
+    pub jacobian_pattern: JacobianPattern,
 }
 
 /// One soft row `gᵀ x[soft_columns] + s ≥ h`.

@@ -56,6 +56,8 @@ pub struct Telemetry {
     pub primal_residual: f64,
     /// Lagrangian-gradient residual at the last iterate.
     pub dual_residual: f64,
+    /// Smallest SQP step length the line search accepted (1 = full steps).
+    pub min_step: f64,
     /// Obstacles given the QP's slots.
     pub obstacles_considered: u32,
     /// Obstacles refused as invalid (non-finite, negative radius).

@@ -23,14 +23,17 @@ pub struct QpSettings {
     pub tolerance: f64,
     /// Interior-point iteration limit per QP.
     pub max_iterations: u32,
+    /// Iterative refinement of each KKT solve (more accurate, ~2× the triangular solves).
+    pub iterative_refinement: bool,
 }
 
 impl Default for QpSettings {
     fn default() -> Self {
         Self {
             backend: QpBackendKind::Clarabel,
-            tolerance: 1e-7,
+            tolerance: 1e-6,
             max_iterations: 50,
+            iterative_refinement: false,
         }
     }
 }
@@ -73,7 +76,8 @@ pub struct NmpcSettings {
     /// Converged when the nonlinear constraints are met to this (dynamics defect, obstacle
     /// distance beyond the slack) at the new iterate.
     pub primal_tolerance: f64,
-    /// Converged when the Lagrangian's gradient with the new Jacobians is below this.
+    /// Converged when the Lagrangian's gradient with the new Jacobians is below this, relative
+    /// to the multipliers' size (`max(1, ‖y‖∞)`).
     pub dual_tolerance: f64,
     /// The QP solver.
     pub qp: QpSettings,
@@ -95,8 +99,8 @@ impl Default for NmpcSettings {
             safety_radius_m: 0.4,
             safety_margin_m: 0.1,
             slack_penalty: 1000.0,
-            obstacle_slots: 8,
-            max_sqp_iterations: 3,
+            obstacle_slots: 4,
+            max_sqp_iterations: 2,
             max_solve_time_s: 0.05,
             primal_tolerance: 1e-4,
             dual_tolerance: 1e-3,
