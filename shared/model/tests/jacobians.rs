@@ -188,12 +188,12 @@ fn dmd_velocity_block_matches_matrix_exponential() {
 fn model_file_errors_name_the_field() {
     let bad = "name = \"x\"\n[dynamics]\nkind = \"dmdc\"\na = [[1.0,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\nb = [[1.0,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\nextra = 1\n";
     let err = ModelFile::parse(bad, std::path::Path::new("bad.toml"))
-        .unwrap_err()
+        .expect_err("must be refused")
         .to_string();
     assert!(err.contains("bad.toml") && err.contains("extra"), "{err}");
     let bad = "name = \"x\"\n[dynamics]\nkind = \"euler-lagrange\"\nzeta = [0.0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n";
     let err = ModelFile::parse(bad, std::path::Path::new("sing.toml"))
-        .unwrap_err()
+        .expect_err("must be refused")
         .to_string();
     assert!(
         err.contains("sing.toml") && err.contains("singular"),
@@ -201,7 +201,7 @@ fn model_file_errors_name_the_field() {
     );
     let bad = "name = \"x\"\n[dynamics]\nkind = \"magic\"\n";
     let err = ModelFile::parse(bad, std::path::Path::new("k.toml"))
-        .unwrap_err()
+        .expect_err("must be refused")
         .to_string();
     assert!(err.contains("k.toml") && err.contains("magic"), "{err}");
 }

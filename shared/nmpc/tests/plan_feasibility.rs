@@ -3,6 +3,8 @@
 //! planned clearance from every obstacle; a failing QP backend leads to the previous plan's
 //! next input, then to hover.
 
+#![allow(clippy::field_reassign_with_default)] // tests change one setting at a time
+
 use hexa_model::{Disturbance, Input, ModelFile, Rk4, State, VehicleModel};
 use hexa_nmpc::ocp_qp::{OcpQp, OcpQpSolution, QpBackend, QpError, QpStats};
 use hexa_nmpc::{
@@ -292,7 +294,7 @@ fn bad_input_is_refused_with_a_typed_error() {
             },
             Deadline::IterationsOnly,
         )
-        .unwrap_err();
+        .expect_err("must be refused");
     assert_eq!(err, hexa_nmpc::TickError::NonFiniteState);
     let err = nmpc
         .tick(
@@ -305,7 +307,7 @@ fn bad_input_is_refused_with_a_typed_error() {
             },
             Deadline::IterationsOnly,
         )
-        .unwrap_err();
+        .expect_err("must be refused");
     assert!(matches!(
         err,
         hexa_nmpc::TickError::BadReference {
@@ -342,12 +344,12 @@ fn bad_input_is_refused_with_a_typed_error() {
 fn settings_errors_name_the_field() {
     let mut s = NmpcSettings::default();
     s.input_rate_max[2] = -1.0;
-    let e = s.validate().unwrap_err();
+    let e = s.validate().expect_err("must be refused");
     assert_eq!(e.field, "input_rate_max");
     let mut s = NmpcSettings::default();
     s.horizon = 0;
-    assert_eq!(s.validate().unwrap_err().field, "horizon");
+    assert_eq!(s.validate().expect_err("must be refused").field, "horizon");
     let mut s = NmpcSettings::default();
     s.estimator.gate_sigma = f64::NAN;
-    assert_eq!(s.validate().unwrap_err().field, "estimator.gate_sigma");
+    assert_eq!(s.validate().expect_err("must be refused").field, "estimator.gate_sigma");
 }

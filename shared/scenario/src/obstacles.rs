@@ -73,10 +73,10 @@ impl ObstacleSpec {
         match self.motion {
             Motion::Static => {}
             Motion::ConstantVelocity { velocity } => {
-                for i in 0..3 {
-                    p[i] += velocity[i] * t;
-                    v[i] = velocity[i];
+                for (pi, vi) in p.iter_mut().zip(velocity) {
+                    *pi += vi * t;
                 }
+                v = velocity;
             }
             Motion::Sinusoidal {
                 axis,

@@ -1,0 +1,112 @@
+//! The `hexa` binary as a user runs it: `--help`, `sim` with its metrics JSON, `solve` on the
+//! shipped example problem, and clear errors with a non-zero exit on bad input.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn hexa() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hexa"));
+    c.current_dir(root());
+    c
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hexa-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    dir
+}
+
+#[test]
+fn help_is_offered_for_every_subcommand() {
+    for args in [vec!["--help"], vec!["sim", "--help"], vec!["solve", "--help"]] {
+        let out = hexa().args(&args).output().expect("runs");
+        assert!(out.status.success(), "{args:?}");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("Usage"), "{args:?}: {text}");
+    }
+}
+
+#[test]
+fn sim_prints_a_summary_and_writes_the_metrics_json() {
+    let dir = tmp("sim");
+    let json = dir.join("m.json");
+    let out = hexa()
+        .args(["sim", "deploy/scenarios/clear.toml", "--quiet", "--json"])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("scenario clear") && text.contains("rmse"), "{text}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("json");
+    for key in [
+        "rmse_pos_m",
+        "max_pos_err_m",
+        "min_clearance_m",
+        "safety_violations",
+        "ticks",
+        "fallback_ticks",
+        "solver_failures",
+    ] {
+        assert!(m.get(key).is_some(), "metrics JSON lacks {key}");
+    }
+    for key in ["p50", "p99", "max"] {
+        assert!(m["solve_ms"][key].as_f64().is_some(), "solve_ms.{key}");
+    }
+    assert_eq!(m["ticks"], 1000);
+    assert!(m["rmse_pos_m"].as_f64().expect("number") <= 0.002);
+    let rmse = format!("rmse {:.4} m", m["rmse_pos_m"].as_f64().expect("number"));
+    assert!(text.contains(&rmse), "the summary shows the JSON's figure: {rmse} in {text}");
+}
+
+#[test]
+fn solve_prints_a_converged_feasible_plan() {
+    let out = hexa()
+        .args(["solve", "deploy/problems/example.json"])
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let a: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(a["status"], "converged");
+    let u = a["u"].as_array().expect("u");
+    let x = a["x"].as_array().expect("x");
+    assert_eq!(u.len(), 20);
+    assert_eq!(x.len(), 21);
+    let mut prev = [0.03, -0.3, 0.05, 0.0];
+    for uk in u {
+        let uk: Vec<f64> = uk.as_array().expect("row").iter().map(|v| v.as_f64().expect("f64")).collect();
+        for i in 0..4 {
+            let max = if i == 3 { 1.5 } else { 1.0 };
+            assert!(uk[i].abs() <= max);
+            assert!((uk[i] - prev[i]).abs() <= 0.05);
+            prev[i] = uk[i];
+        }
+    }
+    assert!(a["constraint_violation"].as_f64().expect("f64") <= 1e-6);
+}
+
+#[test]
+fn bad_input_exits_non_zero_with_a_message_naming_the_file() {
+    let dir = tmp("bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "name = \"x\"\n[run]\nduration_s = 1.0\nspeed = 2\n").expect("write");
+    let out = hexa().arg("sim").arg(&bad).output().expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("speed"), "{err}");
+
+    let out = hexa().args(["sim", "no/such/file.toml"]).output().expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml"));
+
+    let problem = dir.join("p.json");
+    std::fs::write(&problem, "{\"model\": \"x.toml\", \"x0\": [1, 2]}").expect("write");
+    let out = hexa().arg("solve").arg(&problem).output().expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("p.json"));
+}

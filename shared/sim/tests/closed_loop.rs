@@ -1,0 +1,65 @@
+//! The paper's scenario flown in lockstep: zero safety violations, zero solver failures, the
+//! tracking bar, and the same trajectory bit for bit on a second run (determinism).
+//! Asserted on correctness only — solve times are measured by the benchmark, not here.
+
+use hexa_scenario::Scenario;
+use hexa_sim::run_lockstep;
+use std::path::PathBuf;
+
+fn scenario(name: &str) -> Scenario {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../deploy/scenarios")
+        .join(name);
+    Scenario::load(&path).expect("scenario loads")
+}
+
+#[test]
+fn paper_sim_lockstep_is_safe_deterministic_and_tracks() {
+    let s = scenario("paper-sim.toml");
+    let a = run_lockstep(&s, |_| {}).expect("runs");
+    let m = &a.metrics;
+    assert_eq!(m.ticks, 1000);
+    assert_eq!(m.safety_violations, 0, "{}", m.summary());
+    assert_eq!(m.solver_failures, 0, "{}", m.summary());
+    assert_eq!(m.rejected_states, 0);
+    assert!(m.rmse_pos_m <= 0.25, "{}", m.summary());
+    let clearance = m.min_clearance_m.expect("obstacles present");
+    assert!(clearance >= m.safety_radius_m, "{}", m.summary());
+    let b = run_lockstep(&s, |_| {}).expect("runs");
+    assert_eq!(a.trajectory.len(), b.trajectory.len());
+    assert!(
+        a.trajectory.iter().zip(&b.trajectory).all(|(p, q)| p == q),
+        "two lockstep runs of one seed give the same trajectory bit for bit"
+    );
+    assert_eq!(a.ticks.iter().map(|t| t.command).collect::<Vec<_>>(), b.ticks.iter().map(|t| t.command).collect::<Vec<_>>());
+}
+
+#[test]
+fn clear_and_noise_only_meet_their_tracking_bars() {
+    let clear = run_lockstep(&scenario("clear.toml"), |_| {}).expect("runs").metrics;
+    assert!(clear.rmse_pos_m <= 0.002, "{}", clear.summary());
+    assert_eq!(clear.min_clearance_m, None);
+    let noisy = run_lockstep(&scenario("paper-noise.toml"), |_| {}).expect("runs").metrics;
+    assert!(noisy.rmse_pos_m <= 0.05, "{}", noisy.summary());
+    assert_eq!(noisy.solver_failures, 0);
+}
+
+#[test]
+fn another_seed_gives_another_noise_realisation() {
+    let mut s = scenario("paper-noise.toml");
+    s.spec.run.duration_s = 5.0;
+    let a = run_lockstep(&s, |_| {}).expect("runs");
+    s.spec.run.seed += 1;
+    let b = run_lockstep(&s, |_| {}).expect("runs");
+    assert_ne!(a.ticks[3].measured, b.ticks[3].measured);
+}
+
+#[test]
+fn progress_is_reported_every_simulated_second() {
+    let mut s = scenario("clear.toml");
+    s.spec.run.duration_s = 3.0;
+    let mut seen = Vec::new();
+    let r = run_lockstep(&s, |p| seen.push(p.t_s)).expect("runs");
+    assert_eq!(seen.len(), 3, "{seen:?}");
+    assert_eq!(r.trajectory.len(), 30 * 10 + 1, "every substep and the final state");
+}
