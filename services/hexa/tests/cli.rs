@@ -22,7 +22,11 @@ fn tmp(name: &str) -> PathBuf {
 
 #[test]
 fn help_is_offered_for_every_subcommand() {
-    for args in [vec!["--help"], vec!["sim", "--help"], vec!["solve", "--help"]] {
+    for args in [
+        vec!["--help"],
+        vec!["sim", "--help"],
+        vec!["solve", "--help"],
+    ] {
         let out = hexa().args(&args).output().expect("runs");
         assert!(out.status.success(), "{args:?}");
         let text = String::from_utf8_lossy(&out.stdout);
@@ -39,9 +43,16 @@ fn sim_prints_a_summary_and_writes_the_metrics_json() {
         .arg(&json)
         .output()
         .expect("runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("scenario clear") && text.contains("rmse"), "{text}");
+    assert!(
+        text.contains("scenario clear") && text.contains("rmse"),
+        "{text}"
+    );
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json written")).expect("json");
     for key in [
@@ -61,7 +72,10 @@ fn sim_prints_a_summary_and_writes_the_metrics_json() {
     assert_eq!(m["ticks"], 1000);
     assert!(m["rmse_pos_m"].as_f64().expect("number") <= 0.002);
     let rmse = format!("rmse {:.4} m", m["rmse_pos_m"].as_f64().expect("number"));
-    assert!(text.contains(&rmse), "the summary shows the JSON's figure: {rmse} in {text}");
+    assert!(
+        text.contains(&rmse),
+        "the summary shows the JSON's figure: {rmse} in {text}"
+    );
 }
 
 #[test]
@@ -70,7 +84,11 @@ fn solve_prints_a_converged_feasible_plan() {
         .args(["solve", "deploy/problems/example.json"])
         .output()
         .expect("runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let a: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
     assert_eq!(a["status"], "converged");
     let u = a["u"].as_array().expect("u");
@@ -79,7 +97,12 @@ fn solve_prints_a_converged_feasible_plan() {
     assert_eq!(x.len(), 21);
     let mut prev = [0.03, -0.3, 0.05, 0.0];
     for uk in u {
-        let uk: Vec<f64> = uk.as_array().expect("row").iter().map(|v| v.as_f64().expect("f64")).collect();
+        let uk: Vec<f64> = uk
+            .as_array()
+            .expect("row")
+            .iter()
+            .map(|v| v.as_f64().expect("f64"))
+            .collect();
         for i in 0..4 {
             let max = if i == 3 { 1.5 } else { 1.0 };
             assert!(uk[i].abs() <= max);
@@ -100,7 +123,10 @@ fn bad_input_exits_non_zero_with_a_message_naming_the_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.toml") && err.contains("speed"), "{err}");
 
-    let out = hexa().args(["sim", "no/such/file.toml"]).output().expect("runs");
+    let out = hexa()
+        .args(["sim", "no/such/file.toml"])
+        .output()
+        .expect("runs");
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml"));
 

@@ -351,5 +351,8 @@ fn settings_errors_name_the_field() {
     assert_eq!(s.validate().expect_err("must be refused").field, "horizon");
     let mut s = NmpcSettings::default();
     s.estimator.gate_sigma = f64::NAN;
-    assert_eq!(s.validate().expect_err("must be refused").field, "estimator.gate_sigma");
+    assert_eq!(
+        s.validate().expect_err("must be refused").field,
+        "estimator.gate_sigma"
+    );
 }

@@ -25,18 +25,29 @@ fn shipped_scenarios_load() {
 fn paper_sim_obstacles_sit_on_the_reference_when_the_paper_says() {
     let s = Scenario::load(&dir().join("paper-sim.toml")).expect("loads");
     for (id, t) in [(1, 39.269908), (2, 15.0), (3, 70.685835)] {
-        let o = s.spec.obstacles.iter().find(|o| o.id == id).expect("obstacle");
+        let o = s
+            .spec
+            .obstacles
+            .iter()
+            .find(|o| o.id == id)
+            .expect("obstacle");
         let (p, _) = o.state_at(t);
         let r = s.spec.reference.pose_at(t);
         let d = ((p[0] - r[0]).powi(2) + (p[1] - r[1]).powi(2) + (p[2] - r[2]).powi(2)).sqrt();
-        assert!(d < 0.05, "obstacle {id} at t = {t}: {d} m from the reference");
+        assert!(
+            d < 0.05,
+            "obstacle {id} at t = {t}: {d} m from the reference"
+        );
     }
 }
 
 /// Replaces `from` by `to` in paper-sim.toml and returns the load error's message.
 fn broken(from: &str, to: &str) -> String {
     let base = std::fs::read_to_string(dir().join("paper-sim.toml")).expect("read");
-    assert!(base.contains(from), "fixture text {from:?} not in paper-sim.toml");
+    assert!(
+        base.contains(from),
+        "fixture text {from:?} not in paper-sim.toml"
+    );
     let text = base.replacen(from, to, 1);
     let path = dir().join("broken.toml");
     match Scenario::parse(&text, Path::new(&path)) {
@@ -44,7 +55,9 @@ fn broken(from: &str, to: &str) -> String {
         Err(e) => {
             assert!(matches!(
                 e,
-                ScenarioError::Parse { .. } | ScenarioError::Invalid { .. } | ScenarioError::Model { .. }
+                ScenarioError::Parse { .. }
+                    | ScenarioError::Invalid { .. }
+                    | ScenarioError::Model { .. }
             ));
             e.to_string()
         }
@@ -55,17 +68,53 @@ fn broken(from: &str, to: &str) -> String {
 fn bad_scenarios_name_file_and_field() {
     let cases: &[(&str, &str, &str)] = &[
         ("duration_s = 100.0", "duration_s = -1.0", "run.duration_s"),
-        ("duration_s = 100.0", "duration_s = 100.0\nlength = 3", "length"),
-        ("plant_substep_s = 0.01", "plant_substep_s = 0.03", "run.plant_substep_s"),
+        (
+            "duration_s = 100.0",
+            "duration_s = 100.0\nlength = 3",
+            "length",
+        ),
+        (
+            "plant_substep_s = 0.01",
+            "plant_substep_s = 0.03",
+            "run.plant_substep_s",
+        ),
         ("horizon = 20", "horizon = 0", "controller.nmpc.horizon"),
-        ("input_max = [1.0, 1.0, 1.0, 1.5]", "input_max = [1.0, 1.0, 1.0]", "input_max"),
-        ("safety_radius_m = 0.4", "safety_radius_m = -0.4", "safety_radius_m"),
-        ("half_width = 0.05 }", "half_width = -0.05 }", "noise.position"),
-        ("gust_time_constant_s = 2.0", "gust_time_constant_s = 0.0", "wind.gust_time_constant_s"),
-        ("omega = 0.1 }\n\n# o2", "omega = 0.0 }\n\n# o2", "obstacles[0].motion.omega"),
+        (
+            "input_max = [1.0, 1.0, 1.0, 1.5]",
+            "input_max = [1.0, 1.0, 1.0]",
+            "input_max",
+        ),
+        (
+            "safety_radius_m = 0.4",
+            "safety_radius_m = -0.4",
+            "safety_radius_m",
+        ),
+        (
+            "half_width = 0.05 }",
+            "half_width = -0.05 }",
+            "noise.position",
+        ),
+        (
+            "gust_time_constant_s = 2.0",
+            "gust_time_constant_s = 0.0",
+            "wind.gust_time_constant_s",
+        ),
+        (
+            "omega = 0.1 }\n\n# o2",
+            "omega = 0.0 }\n\n# o2",
+            "obstacles[0].motion.omega",
+        ),
         ("id = 3", "id = 2", "obstacles: ids must be unique"),
-        ("[reference]\nkind = \"sinusoids\"", "[reference]\nkind = \"spline\"", "spline"),
-        ("model = \"../models/paper-dmd.toml\"       # the simulated", "model = \"../models/nope.toml\"       # the simulated", "nope.toml"),
+        (
+            "[reference]\nkind = \"sinusoids\"",
+            "[reference]\nkind = \"spline\"",
+            "spline",
+        ),
+        (
+            "model = \"../models/paper-dmd.toml\"       # the simulated",
+            "model = \"../models/nope.toml\"       # the simulated",
+            "nope.toml",
+        ),
         ("backend = \"clarabel\"", "backend = \"ipopt\"", "ipopt"),
     ];
     for (from, to, field) in cases {

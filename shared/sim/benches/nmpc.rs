@@ -5,8 +5,8 @@
 //!
 //! `cargo bench -p hexa-sim --bench nmpc [-- --ticks 300 --n 10,20 --obstacles 0,3]`
 
-use hexa_nmpc::{ClarabelBackend, QpSettings};
 use hexa_nmpc::ocp_qp::OcpQpDims;
+use hexa_nmpc::{ClarabelBackend, QpSettings};
 use hexa_scenario::{Motion, ObstacleSpec, Scenario};
 use std::path::PathBuf;
 
@@ -22,7 +22,9 @@ fn arg_list(args: &[String], flag: &str, default: &[usize]) -> Vec<usize> {
 fn field(scenario: &Scenario, count: usize) -> Vec<ObstacleSpec> {
     let mut seed: u64 = 42;
     let mut next = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
     let mut out = scenario.spec.obstacles.clone();
@@ -53,15 +55,31 @@ fn main() {
     let ticks = arg_list(&args, "--ticks", &[300])[0];
     let horizons = arg_list(&args, "--n", &[10, 20, 40, 80]);
     let counts = arg_list(&args, "--obstacles", &[0, 3, 10, 50]);
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios/paper-sim.toml");
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios/paper-sim.toml");
     let base = Scenario::load(&path).expect("paper-sim loads");
     println!(
         "NMPC tick time, closed loop of paper-sim ({ticks} ticks each, lockstep, Clarabel, {})",
-        if cfg!(target_feature = "avx2") { "target-cpu with AVX2" } else { "default target-cpu" }
+        if cfg!(target_feature = "avx2") {
+            "target-cpu with AVX2"
+        } else {
+            "default target-cpu"
+        }
     );
     println!(
         "{:>4} {:>5} {:>6} {:>6} | {:>8} {:>8} {:>8} {:>8} | {:>6} {:>7} {:>10} {:>12}",
-        "N", "obst", "vars", "rows", "p50 ms", "p99 ms", "max ms", "mean ms", "SQP/t", "IPM/t", "us/IPM-it", "us/IPM-it/N"
+        "N",
+        "obst",
+        "vars",
+        "rows",
+        "p50 ms",
+        "p99 ms",
+        "max ms",
+        "mean ms",
+        "SQP/t",
+        "IPM/t",
+        "us/IPM-it",
+        "us/IPM-it/N"
     );
     for &n in &horizons {
         for &count in &counts {

@@ -31,15 +31,22 @@ fn paper_sim_lockstep_is_safe_deterministic_and_tracks() {
         a.trajectory.iter().zip(&b.trajectory).all(|(p, q)| p == q),
         "two lockstep runs of one seed give the same trajectory bit for bit"
     );
-    assert_eq!(a.ticks.iter().map(|t| t.command).collect::<Vec<_>>(), b.ticks.iter().map(|t| t.command).collect::<Vec<_>>());
+    assert_eq!(
+        a.ticks.iter().map(|t| t.command).collect::<Vec<_>>(),
+        b.ticks.iter().map(|t| t.command).collect::<Vec<_>>()
+    );
 }
 
 #[test]
 fn clear_and_noise_only_meet_their_tracking_bars() {
-    let clear = run_lockstep(&scenario("clear.toml"), |_| {}).expect("runs").metrics;
+    let clear = run_lockstep(&scenario("clear.toml"), |_| {})
+        .expect("runs")
+        .metrics;
     assert!(clear.rmse_pos_m <= 0.002, "{}", clear.summary());
     assert_eq!(clear.min_clearance_m, None);
-    let noisy = run_lockstep(&scenario("paper-noise.toml"), |_| {}).expect("runs").metrics;
+    let noisy = run_lockstep(&scenario("paper-noise.toml"), |_| {})
+        .expect("runs")
+        .metrics;
     assert!(noisy.rmse_pos_m <= 0.05, "{}", noisy.summary());
     assert_eq!(noisy.solver_failures, 0);
 }
@@ -61,5 +68,9 @@ fn progress_is_reported_every_simulated_second() {
     let mut seen = Vec::new();
     let r = run_lockstep(&s, |p| seen.push(p.t_s)).expect("runs");
     assert_eq!(seen.len(), 3, "{seen:?}");
-    assert_eq!(r.trajectory.len(), 30 * 10 + 1, "every substep and the final state");
+    assert_eq!(
+        r.trajectory.len(),
+        30 * 10 + 1,
+        "every substep and the final state"
+    );
 }
