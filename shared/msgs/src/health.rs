@@ -1,0 +1,80 @@
+//! Heartbeats: each service says who it is, how it is, and what its links have seen.
+
+use crate::{code_enum, UnknownCode};
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+
+code_enum!(
+    /// Which service.
+    ServiceKind, "health.service" {
+        /// The simulator.
+        PlantSim = 0,
+        /// The obstacle publisher.
+        ObstacleGen = 1,
+        /// The NMPC.
+        Controller = 2,
+        /// The recorder.
+        Logger = 3,
+        /// An iceoryx2 ⇄ Zenoh bridge.
+        Bridge = 4,
+        /// The launcher and supervisor.
+        Launcher = 5,
+    }
+);
+
+code_enum!(
+    /// How it is.
+    HealthState, "health.state" {
+        /// Starting up.
+        Starting = 0,
+        /// Working normally.
+        Ok = 1,
+        /// Working with stale or missing inputs.
+        Degraded = 2,
+        /// In its safe behaviour (the plant's hover on a command timeout).
+        Failsafe = 3,
+        /// Shutting down.
+        Stopping = 4,
+    }
+);
+
+/// A heartbeat.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexa::Health")]
+pub struct Health {
+    /// Simulated time \[s\].
+    pub stamp_s: f64,
+    /// Wall-clock time of publication \[ns since the epoch\].
+    pub wall_ns: u64,
+    /// Sequence number, consecutive per publisher.
+    pub seq: u64,
+    /// Messages received on all subscriptions.
+    pub received: u64,
+    /// Messages dropped as malformed.
+    pub malformed: u64,
+    /// Messages missing by sequence gaps.
+    pub gaps: u64,
+    /// Messages published.
+    pub published: u64,
+    /// [`ServiceKind`] code.
+    pub service: u32,
+    /// [`HealthState`] code.
+    pub state: u32,
+    /// Process id.
+    pub pid: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+impl Health {
+    /// The service.
+    pub fn service(&self) -> Result<ServiceKind, UnknownCode> {
+        ServiceKind::from_code(self.service)
+    }
+
+    /// The state.
+    pub fn state(&self) -> Result<HealthState, UnknownCode> {
+        HealthState::from_code(self.state)
+    }
+}
