@@ -21,6 +21,13 @@ pub enum Command {
     Sim(SimArgs),
     /// Solve one optimal-control problem (JSON) to convergence and print plan, cost and status.
     Solve(SolveArgs),
+    /// Look at and exercise the transport (echo, burst, router, nodes).
+    #[command(subcommand)]
+    Bus(crate::bus_cmd::BusCommand),
+    /// Forward topics between this host's iceoryx2 domain and Zenoh (the hexa-bridge service).
+    Bridge(hexa_bridge::Args),
+    /// Measure one-way latency between processes over iceoryx2, Zenoh and the bridge.
+    BenchTransport(crate::bench_transport::BenchArgs),
 }
 
 /// `hexa sim`.
@@ -65,6 +72,9 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sim(args) => crate::sim_cmd::run(&args),
         Command::Solve(args) => crate::solve_cmd::run(&args),
+        Command::Bus(cmd) => crate::bus_cmd::run(&cmd),
+        Command::Bridge(args) => hexa_bridge::run(&args),
+        Command::BenchTransport(args) => crate::bench_transport::run(&args),
     };
     match result {
         Ok(code) => code,

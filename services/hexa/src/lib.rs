@@ -2,10 +2,14 @@
 //! parsed arguments, so tests drive them in-process.
 //!
 //! * `hexa sim SCENARIO [--json FILE]` — the closed loop in one process, lockstep clock;
-//! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON.
+//! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON;
+//! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
+//! * `hexa bench-transport` — one-way latency between processes per transport.
 
 #![warn(missing_docs)]
 
+pub mod bench_transport;
+pub mod bus_cmd;
 pub mod cli;
 pub mod sim_cmd;
 pub mod solve_cmd;

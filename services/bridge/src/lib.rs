@@ -1,0 +1,117 @@
+//! The bridge service: forwards chosen topics between this host's iceoryx2 domain and Zenoh
+//! until SIGINT or SIGTERM, then reports its counters and exits 0 (non-zero if a route failed).
+
+#![warn(missing_docs)]
+
+use anyhow::Context;
+use clap::Parser;
+use hexa_bus::{Bridge, BridgeConfig, BusConfig, TransportArgs};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// hexa-bridge — forward topics between this host's iceoryx2 domain and Zenoh, both ways, without echo loops.
+#[derive(Debug, Parser)]
+#[command(name = "hexa-bridge", version, about)]
+pub struct Args {
+    /// Bridge configuration (TOML: vehicle, [iceoryx2], [zenoh], to_zenoh, from_zenoh); flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Topic to forward from iceoryx2 to Zenoh (repeatable): state, true_state, command, obstacles, telemetry, health.
+    #[arg(long = "to-zenoh", value_name = "TOPIC")]
+    pub to_zenoh: Vec<String>,
+    /// Topic to forward from Zenoh to iceoryx2 (repeatable).
+    #[arg(long = "from-zenoh", value_name = "TOPIC")]
+    pub from_zenoh: Vec<String>,
+    /// Node name (iceoryx2 node and Zenoh liveliness token).
+    #[arg(long, default_value = "bridge")]
+    pub node: String,
+    /// Wait until this node's liveliness token is seen before printing "ready".
+    #[arg(long, value_name = "NODE")]
+    pub wait_peer: Option<String>,
+    /// Transport settings (the bridge always uses both: --domain for iceoryx2, the zenoh flags for Zenoh).
+    #[command(flatten)]
+    pub transport: TransportArgs,
+}
+
+/// Loads the configuration file (if any) and applies the flags.
+pub fn config(args: &Args) -> anyhow::Result<BridgeConfig> {
+    let mut cfg: BridgeConfig = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            toml::from_str(&text).with_context(|| format!("bridge config {}", path.display()))?
+        }
+        None => BridgeConfig::default(),
+    };
+    let bus = args.transport.apply(BusConfig {
+        vehicle: cfg.vehicle.clone(),
+        iceoryx2: cfg.iceoryx2.clone(),
+        zenoh: cfg.zenoh.clone(),
+        ..BusConfig::default()
+    })?;
+    cfg.vehicle = bus.vehicle;
+    cfg.iceoryx2 = bus.iceoryx2;
+    cfg.zenoh = bus.zenoh;
+    cfg.to_zenoh.extend(args.to_zenoh.iter().cloned());
+    cfg.from_zenoh.extend(args.from_zenoh.iter().cloned());
+    if cfg.to_zenoh.is_empty() && cfg.from_zenoh.is_empty() {
+        anyhow::bail!("nothing to forward: give --to-zenoh / --from-zenoh or to_zenoh / from_zenoh in the config");
+    }
+    Ok(cfg)
+}
+
+/// Runs the bridge until SIGINT/SIGTERM.
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    hexa_bus::quiet_iceoryx_logs();
+    let cfg = config(args)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+    signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
+    let bridge = Bridge::start(&cfg, &args.node)?;
+    if let Some(peer) = &args.wait_peer {
+        let watch = bridge.watch_peers()?;
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(ExitCode::SUCCESS);
+            }
+            if let Some(hexa_bus::PeerEvent::Joined(n)) = watch.next(Duration::from_millis(100))? {
+                if &n == peer {
+                    break;
+                }
+            }
+        }
+    }
+    println!(
+        "ready: bridging vehicle {} domain {} (to zenoh: {:?}, from zenoh: {:?})",
+        cfg.vehicle, cfg.iceoryx2.domain, cfg.to_zenoh, cfg.from_zenoh
+    );
+    while !stop.load(Ordering::Relaxed) && bridge.is_healthy() {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let healthy = bridge.is_healthy();
+    for (route, c) in bridge.counters() {
+        eprintln!(
+            "hexa-bridge: {route}: forwarded {} malformed {} echoes dropped {}",
+            c.forwarded.load(Ordering::Relaxed),
+            c.malformed.load(Ordering::Relaxed),
+            c.echoes_dropped.load(Ordering::Relaxed)
+        );
+    }
+    bridge.stop()?;
+    Ok(if healthy { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// Parses the arguments and runs; errors go to stderr with exit 1.
+pub fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("hexa-bridge: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,295 @@
+//! `hexa bus …`: look at and exercise the transport — echo a topic, publish a numbered burst,
+//! run a Zenoh router, list and sweep iceoryx2 nodes.
+
+use anyhow::{bail, Context};
+use hexa_bus::{topics, Bus, BusConfig, TransportArgs};
+use hexa_msgs::{
+    wall_ns, ControllerTelemetry, Health, Message, Obstacle, ObstacleSet, StateSource,
+    VehicleState, VelocityCommand,
+};
+use serde::Serialize;
+use std::io::Write;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// `hexa bus` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum BusCommand {
+    /// Print a topic's messages as JSON lines, then a summary of the link's counters.
+    Echo(EchoArgs),
+    /// Publish a numbered burst of messages at a fixed rate.
+    Burst(BurstArgs),
+    /// Run a Zenoh router in this process (for clients, and peers that connect to it).
+    Router(RouterArgs),
+    /// List the iceoryx2 nodes of a domain and sweep the dead ones' resources.
+    Nodes(NodesArgs),
+}
+
+/// `hexa bus echo`.
+#[derive(Debug, clap::Args)]
+pub struct EchoArgs {
+    /// Topic: state, true_state, command, obstacles, telemetry, health.
+    pub topic: String,
+    /// Stop after this many messages.
+    #[arg(long)]
+    pub count: Option<u64>,
+    /// Stop when no message came for this many seconds.
+    #[arg(long, default_value_t = 10.0)]
+    pub idle_timeout: f64,
+    /// Print only the summary, not every message.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Leave the first N messages out of the latency figures (connection set-up, cold caches).
+    #[arg(long, default_value_t = 0)]
+    pub warmup: u64,
+    /// Busy-poll up to this many microseconds before blocking (0: always block).
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
+    /// Transport.
+    #[command(flatten)]
+    pub transport: TransportArgs,
+}
+
+/// `hexa bus burst`.
+#[derive(Debug, clap::Args)]
+pub struct BurstArgs {
+    /// Topic: state (VehicleState messages) or obstacles (ObstacleSet messages).
+    #[arg(long, default_value = "state")]
+    pub topic: String,
+    /// Messages to publish.
+    #[arg(long, default_value_t = 1000)]
+    pub count: u64,
+    /// Publication rate \[Hz\].
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate: f64,
+    /// First sequence number.
+    #[arg(long, default_value_t = 0)]
+    pub start_seq: u64,
+    /// Value of x\[0\] in published states (tells publishers apart).
+    #[arg(long, default_value_t = 0.0)]
+    pub marker: f64,
+    /// Obstacles per ObstacleSet message.
+    #[arg(long, default_value_t = 64)]
+    pub obstacles: usize,
+    /// Seconds to wait before the first message (lets subscriptions propagate on Zenoh).
+    #[arg(long, default_value_t = 0.0)]
+    pub settle: f64,
+    /// Transport.
+    #[command(flatten)]
+    pub transport: TransportArgs,
+}
+
+/// `hexa bus router`.
+#[derive(Debug, clap::Args)]
+pub struct RouterArgs {
+    /// Endpoint to listen on (repeatable), e.g. tcp/127.0.0.1:7447.
+    #[arg(long, value_name = "ENDPOINT", required = true)]
+    pub listen: Vec<String>,
+    /// Zenoh json5 configuration file (TLS, access control); --listen overrides its endpoints.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<std::path::PathBuf>,
+}
+
+/// `hexa bus nodes`.
+#[derive(Debug, clap::Args)]
+pub struct NodesArgs {
+    /// iceoryx2 domain.
+    #[arg(long, default_value = "hexa")]
+    pub domain: String,
+}
+
+/// Runs a `hexa bus` subcommand.
+pub fn run(cmd: &BusCommand) -> anyhow::Result<ExitCode> {
+    hexa_bus::quiet_iceoryx_logs();
+    match cmd {
+        BusCommand::Echo(a) => echo(a),
+        BusCommand::Burst(a) => burst(a),
+        BusCommand::Router(a) => router(a),
+        BusCommand::Nodes(a) => nodes(a),
+    }
+}
+
+fn open(t: &TransportArgs, node: &str) -> anyhow::Result<Bus> {
+    let cfg = t.apply(BusConfig::default())?;
+    Ok(Bus::open(&cfg, node)?)
+}
+
+/// The summary line `hexa bus echo` ends with (`summary {json}`).
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub struct EchoSummary {
+    /// Messages received.
+    pub received: u64,
+    /// Messages dropped as malformed.
+    pub malformed: u64,
+    /// Messages missing by sequence number.
+    pub gaps: u64,
+    /// Sequence numbers that went backwards (publisher restarts).
+    pub restarts: u64,
+    /// One-way latency from the publisher's stamp \[µs\]: p50, p99, max.
+    pub latency_us: [f64; 3],
+}
+
+fn echo(a: &EchoArgs) -> anyhow::Result<ExitCode> {
+    match a.topic.as_str() {
+        "state" => echo_topic(a, topics::STATE),
+        "true_state" => echo_topic(a, topics::TRUE_STATE),
+        "command" => echo_topic(a, topics::COMMAND),
+        "obstacles" => echo_topic(a, topics::OBSTACLES),
+        "telemetry" => echo_topic::<ControllerTelemetry>(a, topics::TELEMETRY),
+        "health" => echo_topic::<Health>(a, topics::HEALTH),
+        other => bail!("unknown topic {other:?} (known: {})", topics::ALL_TOPICS.join(", ")),
+    }
+}
+
+fn echo_topic<T: Message>(a: &EchoArgs, topic: hexa_bus::Topic<T>) -> anyhow::Result<ExitCode> {
+    let bus = open(&a.transport, &format!("echo-{}", std::process::id()))?;
+    let mut sub = bus.subscriber(topic)?;
+    sub.set_spin(Duration::from_micros(a.spin_us));
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "ready")?;
+    out.flush()?;
+    let idle = Duration::from_secs_f64(a.idle_timeout.max(0.0));
+    let mut latencies = Vec::new();
+    let mut last = Instant::now();
+    while a.count.is_none_or(|c| sub.stats().received < c) {
+        let wait = if a.spin_us > 0 { Duration::from_millis(5) } else { Duration::from_millis(100) };
+        match sub.recv_timeout(wait)? {
+            Some(m) => {
+                let latency_us = wall_ns().saturating_sub(m.wall_ns()) as f64 * 1e-3;
+                if sub.stats().received > a.warmup {
+                    latencies.push(latency_us);
+                }
+                last = Instant::now();
+                if !a.quiet {
+                    let line = serde_json::json!({
+                        "seq": m.seq(),
+                        "stamp_s": m.stamp_s(),
+                        "latency_us": latency_us,
+                        "msg": m,
+                    });
+                    writeln!(out, "{line}")?;
+                    out.flush()?;
+                }
+            }
+            None if last.elapsed() >= idle => break,
+            None => {}
+        }
+    }
+    let s = sub.stats();
+    let lat = hexa_sim::SolveTimes::from_samples(&mut latencies);
+    let summary = EchoSummary {
+        received: s.received,
+        malformed: s.malformed,
+        gaps: s.gaps,
+        restarts: s.restarts,
+        latency_us: [lat.p50, lat.p99, lat.max],
+    };
+    writeln!(out, "summary {}", serde_json::to_string(&summary)?)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        bail!("--rate must be a positive number");
+    }
+    let bus = open(&a.transport, &format!("burst-{}", std::process::id()))?;
+    let period = Duration::from_secs_f64(1.0 / a.rate);
+    let obstacles: Vec<Obstacle> = (0..a.obstacles)
+        .map(|i| Obstacle {
+            id: i as u32,
+            reserved: 0,
+            position: [i as f64, 0.5, 7.0],
+            velocity: [0.0; 3],
+            radius: 0.3,
+        })
+        .collect();
+    enum P {
+        State(hexa_bus::Publisher<VehicleState>),
+        Obstacles(hexa_bus::Publisher<ObstacleSet>, ObstacleSet),
+        Command(hexa_bus::Publisher<VelocityCommand>),
+    }
+    let mut p = match a.topic.as_str() {
+        "state" => P::State(bus.publisher(topics::STATE)?),
+        "obstacles" => P::Obstacles(
+            bus.publisher(topics::OBSTACLES)?,
+            ObstacleSet::from_slice(0.0, 0, &obstacles).context("--obstacles")?,
+        ),
+        "command" => P::Command(bus.publisher(topics::COMMAND)?),
+        other => bail!("burst publishes state, obstacles or command, not {other:?}"),
+    };
+    std::thread::sleep(Duration::from_secs_f64(a.settle.max(0.0)));
+    let start = Instant::now();
+    for i in 0..a.count {
+        let due = start + period.mul_f64(i as f64);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let seq = a.start_seq + i;
+        let t = i as f64 / a.rate;
+        match &mut p {
+            P::State(pb) => {
+                let mut x = [0.0; 8];
+                x[0] = a.marker;
+                x[1] = seq as f64;
+                pb.publish(&VehicleState::new(t, seq, x, StateSource::Measured))?;
+            }
+            P::Obstacles(pb, set) => {
+                set.seq = seq;
+                set.stamp_s = t;
+                set.wall_ns = wall_ns();
+                pb.publish(set)?;
+            }
+            P::Command(pb) => pb.publish(&VelocityCommand {
+                stamp_s: t,
+                wall_ns: wall_ns(),
+                seq,
+                state_seq: seq,
+                state_wall_ns: 0,
+                u: [a.marker, 0.0, 0.0, 0.0],
+                mode: hexa_msgs::CommandMode::Tracking.code(),
+                reserved: 0,
+            })?,
+        }
+    }
+    eprintln!("hexa bus burst: published {} messages in {:.3} s", a.count, start.elapsed().as_secs_f64());
+    // Give Zenoh a moment to flush before the session closes.
+    std::thread::sleep(Duration::from_millis(100));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
+    let settings = hexa_bus::ZenohSettings {
+        config_file: a.zenoh_config.clone(),
+        mode: Some(hexa_bus::ZenohMode::Router),
+        listen: a.listen.clone(),
+        ..Default::default()
+    };
+    let cfg = settings.zenoh_config()?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+    signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
+    let session = {
+        use zenoh::Wait;
+        zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("opening the router: {e}"))?
+    };
+    println!("ready: zenoh router {} on {:?}", session.zid(), a.listen);
+    std::io::stdout().flush()?;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn nodes(a: &NodesArgs) -> anyhow::Result<ExitCode> {
+    let cfg = hexa_bus::IceoryxSettings {
+        domain: a.domain.clone(),
+    }
+    .iceoryx_config()?;
+    let (alive, dead) = hexa_bus::list_nodes(&cfg)?;
+    let swept = hexa_bus::sweep_dead_nodes(&cfg)?;
+    println!(
+        "domain {}: {alive} alive, {dead} dead nodes; swept {} (failed {})",
+        a.domain, swept.cleaned, swept.failed
+    );
+    Ok(ExitCode::SUCCESS)
+}

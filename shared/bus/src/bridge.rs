@@ -1,0 +1,261 @@
+//! The bridge: forwards chosen topics between a host's iceoryx2 domain and Zenoh, so services
+//! on a host stay pure iceoryx2 while hosts talk over Zenoh.
+//!
+//! Each route runs on its own thread. Echo loops are cut on both sides: the Zenoh subscriber
+//! takes only samples from other sessions (`Locality::Remote`), and the iceoryx2 subscriber
+//! skips samples published by this bridge's own iceoryx2 publisher of the same topic.
+
+use crate::config::{BusConfig, IceoryxSettings, TransportKind, ZenohSettings};
+use crate::error::BusError;
+use crate::iox::{IoxContext, IoxPublisher};
+use crate::topics::{self, VehicleId};
+use crate::zenoh_backend::{Received, ZenohContext};
+use hexa_msgs::{
+    ControllerTelemetry, Health, Message, ObstacleSet, VehicleState, VelocityCommand,
+};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// What a bridge forwards, and over which links.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeConfig {
+    /// The vehicle.
+    pub vehicle: VehicleId,
+    /// This host's iceoryx2 domain.
+    pub iceoryx2: IceoryxSettings,
+    /// The Zenoh session to the other hosts.
+    pub zenoh: ZenohSettings,
+    /// Topics forwarded from iceoryx2 to Zenoh.
+    pub to_zenoh: Vec<String>,
+    /// Topics forwarded from Zenoh to iceoryx2.
+    pub from_zenoh: Vec<String>,
+}
+
+/// Counters of one direction of one topic.
+#[derive(Debug, Default)]
+pub struct RouteCounters {
+    /// Messages forwarded.
+    pub forwarded: AtomicU64,
+    /// Messages refused (malformed on the Zenoh side).
+    pub malformed: AtomicU64,
+    /// Own messages seen again and not sent back.
+    pub echoes_dropped: AtomicU64,
+}
+
+/// A running bridge; dropping it stops the routes.
+pub struct Bridge {
+    zenoh: ZenohContext,
+    stop: Arc<AtomicBool>,
+    threads: Vec<(String, JoinHandle<Result<(), BusError>>)>,
+    counters: Vec<(String, Arc<RouteCounters>)>,
+}
+
+/// A topic name the bridge does not know.
+#[derive(Debug, thiserror::Error)]
+#[error("unknown topic {0:?} (known: {known})", known = topics::ALL_TOPICS.join(", "))]
+pub struct UnknownTopic(pub String);
+
+impl Bridge {
+    /// Starts forwarding. `node` names the bridge's iceoryx2 node and liveliness token.
+    pub fn start(config: &BridgeConfig, node: &str) -> Result<Self, BusError> {
+        for t in config.to_zenoh.iter().chain(&config.from_zenoh) {
+            if !topics::ALL_TOPICS.contains(&t.as_str()) {
+                return Err(BusError::Iceoryx {
+                    what: "bridge configuration",
+                    detail: UnknownTopic(t.clone()).to_string(),
+                });
+            }
+        }
+        let bus_cfg = BusConfig {
+            vehicle: config.vehicle.clone(),
+            transport: TransportKind::Iceoryx2,
+            iceoryx2: config.iceoryx2.clone(),
+            zenoh: config.zenoh.clone(),
+        };
+        let iox_cfg = bus_cfg.iceoryx2.iceoryx_config()?;
+        let iox = IoxContext::open(&iox_cfg, &config.vehicle, node)?;
+        let zenoh = ZenohContext::open(config.zenoh.zenoh_config()?, &config.vehicle)?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut bridge = Bridge {
+            zenoh: zenoh.clone(),
+            stop: stop.clone(),
+            threads: Vec::new(),
+            counters: Vec::new(),
+        };
+        // Publishers into iceoryx2 first: their ids let the other direction drop echoes.
+        let mut own_ids = Vec::new();
+        for topic in &config.from_zenoh {
+            let c = Arc::new(RouteCounters::default());
+            bridge.counters.push((format!("{topic} zenoh→iceoryx2"), c.clone()));
+            let handle = spawn_from_zenoh(topic, &iox, &zenoh, stop.clone(), c, &mut own_ids)?;
+            bridge.threads.push((topic.clone(), handle));
+        }
+        for topic in &config.to_zenoh {
+            let c = Arc::new(RouteCounters::default());
+            bridge.counters.push((format!("{topic} iceoryx2→zenoh"), c.clone()));
+            let own = own_ids
+                .iter()
+                .find(|(t, _)| t == topic)
+                .map(|(_, id)| *id);
+            let handle = spawn_to_zenoh(topic, &iox, &zenoh, stop.clone(), c, own)?;
+            bridge.threads.push((topic.clone(), handle));
+        }
+        // Announce only once every route's subscriber is declared: a peer that sees the token
+        // has seen the subscriptions (declarations travel in order on a link).
+        let token = zenoh.announce(node)?;
+        // The token and contexts live as long as the routes: park them in a keeper thread.
+        let keep_stop = stop.clone();
+        bridge.threads.push((
+            "keeper".into(),
+            std::thread::spawn(move || {
+                let _keep = (iox, zenoh, token);
+                while !keep_stop.load(Ordering::Relaxed) {
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+                Ok(())
+            }),
+        ));
+        Ok(bridge)
+    }
+
+    /// Watches the vehicle's nodes on the bridge's Zenoh session.
+    pub fn watch_peers(&self) -> Result<crate::PeerWatch, BusError> {
+        self.zenoh.watch()
+    }
+
+    /// Per-route counters: (route, counters).
+    pub fn counters(&self) -> &[(String, Arc<RouteCounters>)] {
+        &self.counters
+    }
+
+    /// True while every route runs (a route that failed has ended).
+    pub fn is_healthy(&self) -> bool {
+        self.threads.iter().all(|(_, h)| !h.is_finished())
+    }
+
+    /// Stops the routes and reports the first route error.
+    pub fn stop(mut self) -> Result<(), BusError> {
+        self.stop.store(true, Ordering::Relaxed);
+        let mut first = Ok(());
+        for (_, h) in self.threads.drain(..) {
+            match h.join() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => {
+                    if first.is_ok() {
+                        first = Err(e);
+                    }
+                }
+                Err(_) => {
+                    if first.is_ok() {
+                        first = Err(BusError::Closed);
+                    }
+                }
+            }
+        }
+        first
+    }
+}
+
+impl Drop for Bridge {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+const POLL: Duration = Duration::from_millis(100);
+
+type OwnIds = Vec<(String, iceoryx2::identifiers::UniquePublisherId)>;
+
+macro_rules! by_topic {
+    ($topic:expr, $f:ident, $($arg:expr),*) => {
+        match $topic {
+            "state" | "true_state" => $f::<VehicleState>($topic, $($arg),*),
+            "command" => $f::<VelocityCommand>($topic, $($arg),*),
+            "obstacles" => $f::<ObstacleSet>($topic, $($arg),*),
+            "telemetry" => $f::<ControllerTelemetry>($topic, $($arg),*),
+            "health" => $f::<Health>($topic, $($arg),*),
+            other => Err(BusError::Iceoryx { what: "bridge", detail: UnknownTopic(other.into()).to_string() }),
+        }
+    };
+}
+
+fn spawn_from_zenoh(
+    topic: &str,
+    iox: &IoxContext,
+    zenoh: &ZenohContext,
+    stop: Arc<AtomicBool>,
+    counters: Arc<RouteCounters>,
+    own_ids: &mut OwnIds,
+) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
+    fn go<T: Message>(
+        topic: &str,
+        iox: &IoxContext,
+        zenoh: &ZenohContext,
+        stop: Arc<AtomicBool>,
+        counters: Arc<RouteCounters>,
+        own_ids: &mut OwnIds,
+    ) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
+        let publisher: IoxPublisher<T> = iox.publisher(topic)?;
+        own_ids.push((topic.to_string(), publisher.id()));
+        let subscriber = zenoh.subscriber(topic, true)?;
+        Ok(std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                match subscriber.recv_timeout::<T>(POLL)? {
+                    Some(Received::Message(m)) => {
+                        publisher.publish(&m)?;
+                        counters.forwarded.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Some(Received::Malformed(_)) => {
+                        counters.malformed.fetch_add(1, Ordering::Relaxed);
+                    }
+                    None => {}
+                }
+            }
+            Ok(())
+        }))
+    }
+    by_topic!(topic, go, iox, zenoh, stop, counters, own_ids)
+}
+
+fn spawn_to_zenoh(
+    topic: &str,
+    iox: &IoxContext,
+    zenoh: &ZenohContext,
+    stop: Arc<AtomicBool>,
+    counters: Arc<RouteCounters>,
+    own: Option<iceoryx2::identifiers::UniquePublisherId>,
+) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
+    fn go<T: Message>(
+        topic: &str,
+        iox: &IoxContext,
+        zenoh: &ZenohContext,
+        stop: Arc<AtomicBool>,
+        counters: Arc<RouteCounters>,
+        own: Option<iceoryx2::identifiers::UniquePublisherId>,
+    ) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
+        let subscriber = iox.subscriber::<T>(topic)?;
+        let publisher = zenoh.publisher(topic, true)?;
+        Ok(std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                if let Some((m, origin)) = subscriber.recv_timeout(POLL)? {
+                    if Some(origin) == own {
+                        counters.echoes_dropped.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                    if m.check().is_err() {
+                        counters.malformed.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                    publisher.publish(&m)?;
+                    counters.forwarded.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            Ok(())
+        }))
+    }
+    by_topic!(topic, go, iox, zenoh, stop, counters, own)
+}

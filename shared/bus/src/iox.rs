@@ -1,0 +1,263 @@
+//! The iceoryx2 backend: zero-copy publish/subscribe in shared memory, with an event service
+//! beside each topic so subscribers block until data arrives instead of polling.
+//!
+//! Every hexa process opens a topic with the same quality of service (below), so whichever
+//! starts first creates it and the others open it. Dead nodes' leftovers are swept when a node
+//! is created and when a service is opened, so a service killed with SIGKILL restarts at once.
+
+use crate::error::BusError;
+use crate::topics::data_key;
+use crate::VehicleId;
+use hexa_msgs::Message;
+use iceoryx2::identifiers::UniquePublisherId;
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The service flavour: ports may move between threads (the bridge runs one per route).
+pub(crate) type Svc = ipc_threadsafe::Service;
+
+/// Publishers per topic: the owner, a restarted owner whose predecessor is not yet swept, a bridge.
+const MAX_PUBLISHERS: usize = 8;
+/// Subscribers per topic (controller, logger, bridges, tools).
+const MAX_SUBSCRIBERS: usize = 16;
+/// Nodes per topic.
+const MAX_NODES: usize = 32;
+/// Samples a subscriber can hold unread before the oldest is overwritten (counted as a gap).
+const BUFFER: usize = 512;
+/// A late subscriber receives the last sample.
+const HISTORY: usize = 1;
+
+/// The iceoryx2 side of a process: its node in one domain.
+pub(crate) struct IoxContext {
+    pub(crate) node: Arc<Node<Svc>>,
+    vehicle: VehicleId,
+}
+
+/// What a sweep of dead nodes found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SweepReport {
+    /// Dead nodes whose resources were removed.
+    pub cleaned: u64,
+    /// Dead nodes that could not be cleaned (permissions, another process cleaning).
+    pub failed: u64,
+}
+
+/// Removes the stale resources of every dead node in the domain of `config`.
+pub fn sweep_dead_nodes(config: &iceoryx2::config::Config) -> Result<SweepReport, BusError> {
+    let mut report = SweepReport::default();
+    Node::<Svc>::list(config, |state| {
+        if let NodeState::Dead(view) = state {
+            match view.try_remove_stale_resources() {
+                Ok(()) => report.cleaned += 1,
+                Err(iceoryx2::node::NodeCleanupFailure::ResourcesAlreadyCleanedUp) => {}
+                Err(_) => report.failed += 1,
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| BusError::iox("listing nodes", e))?;
+    Ok(report)
+}
+
+impl IoxContext {
+    pub(crate) fn open(
+        config: &iceoryx2::config::Config,
+        vehicle: &VehicleId,
+        node_name: &str,
+    ) -> Result<Self, BusError> {
+        sweep_dead_nodes(config)?;
+        let name = NodeName::new(node_name).map_err(|e| BusError::iox("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| BusError::iox("creating the node", e))?;
+        Ok(Self {
+            node: Arc::new(node),
+            vehicle: vehicle.clone(),
+        })
+    }
+
+    fn service_name(&self, topic: &str) -> Result<ServiceName, BusError> {
+        ServiceName::new(&data_key(&self.vehicle, topic)).map_err(|e| BusError::iox("service name", e))
+    }
+
+    fn pubsub<T: Message>(
+        &self,
+        topic: &str,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, BusError>
+    {
+        let name = self.service_name(topic)?;
+        // A crash during another process's creation of this service can leave it half made
+        // for a moment (iceoryx2#1584): retry briefly after sweeping dead nodes.
+        let mut last = None;
+        for attempt in 0..5 {
+            match self
+                .node
+                .service_builder(&name)
+                .publish_subscribe::<T>()
+                .max_publishers(MAX_PUBLISHERS)
+                .max_subscribers(MAX_SUBSCRIBERS)
+                .max_nodes(MAX_NODES)
+                .subscriber_max_buffer_size(BUFFER)
+                .history_size(HISTORY)
+                .enable_safe_overflow(true)
+                .open_or_create()
+            {
+                Ok(f) => return Ok(f),
+                Err(e) => {
+                    last = Some(e);
+                    let _ = sweep_dead_nodes(self.node.config());
+                    std::thread::sleep(Duration::from_millis(20 << attempt));
+                }
+            }
+        }
+        Err(BusError::iox(
+            "opening the topic",
+            last.map_or_else(|| "unknown".to_string(), |e| format!("{e:?}")),
+        ))
+    }
+
+    fn event(
+        &self,
+        topic: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, BusError> {
+        let name = self.service_name(topic)?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(MAX_PUBLISHERS * 2)
+            .max_listeners(MAX_SUBSCRIBERS * 2)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| BusError::iox("opening the topic's event service", e))
+    }
+
+    pub(crate) fn publisher<T: Message>(&self, topic: &str) -> Result<IoxPublisher<T>, BusError> {
+        let publisher = self
+            .pubsub::<T>(topic)?
+            .publisher_builder()
+            .max_loaned_samples(4)
+            .create()
+            .map_err(|e| BusError::iox("creating a publisher", e))?;
+        let notifier = self
+            .event(topic)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| BusError::iox("creating a notifier", e))?;
+        Ok(IoxPublisher {
+            publisher,
+            notifier,
+            _node: self.node.clone(),
+        })
+    }
+
+    pub(crate) fn subscriber<T: Message>(&self, topic: &str) -> Result<IoxSubscriber<T>, BusError> {
+        let subscriber = self
+            .pubsub::<T>(topic)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| BusError::iox("creating a subscriber", e))?;
+        let listener = self
+            .event(topic)?
+            .listener_builder()
+            .create()
+            .map_err(|e| BusError::iox("creating a listener", e))?;
+        Ok(IoxSubscriber {
+            subscriber,
+            listener,
+            _node: self.node.clone(),
+        })
+    }
+}
+
+/// Publishes `T` on one topic and wakes the listeners.
+pub(crate) struct IoxPublisher<T: Message> {
+    publisher: Publisher<Svc, T, ()>,
+    notifier: Notifier<Svc>,
+    _node: Arc<Node<Svc>>,
+}
+
+impl<T: Message> IoxPublisher<T> {
+    pub(crate) fn publish(&self, msg: &T) -> Result<(), BusError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| BusError::iox("loaning a sample", e))?;
+        sample
+            .write_payload(*msg)
+            .send()
+            .map_err(|e| BusError::iox("sending", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| BusError::iox("notifying", e))?;
+        Ok(())
+    }
+
+    pub(crate) fn id(&self) -> UniquePublisherId {
+        self.publisher.id()
+    }
+}
+
+/// Receives `T` from one topic, blocking on the topic's event service.
+pub(crate) struct IoxSubscriber<T: Message> {
+    subscriber: Subscriber<Svc, T, ()>,
+    listener: Listener<Svc>,
+    _node: Arc<Node<Svc>>,
+}
+
+impl<T: Message> IoxSubscriber<T> {
+    /// The next sample and its publisher, if one is waiting.
+    pub(crate) fn try_recv(&self) -> Result<Option<(T, UniquePublisherId)>, BusError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Ok(Some((*sample.payload(), sample.origin()))),
+            Ok(None) => Ok(None),
+            Err(e) => Err(BusError::iox("receiving", e)),
+        }
+    }
+
+    /// The next sample, waiting up to `timeout` for one.
+    pub(crate) fn recv_timeout(
+        &self,
+        timeout: Duration,
+    ) -> Result<Option<(T, UniquePublisherId)>, BusError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.try_recv()? {
+                return Ok(Some(s));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            self.listener
+                .timed_wait(|_| {}, deadline - now)
+                .map_err(|e| BusError::iox("waiting", e))?;
+        }
+    }
+}
+
+/// The ids of live and dead nodes in a domain (for tools and tests).
+pub fn list_nodes(config: &iceoryx2::config::Config) -> Result<(usize, usize), BusError> {
+    let (mut alive, mut dead) = (0, 0);
+    Node::<Svc>::list(config, |state| {
+        match state {
+            NodeState::Alive(v) => {
+                let _ = v.id();
+                alive += 1
+            }
+            NodeState::Dead(_) => dead += 1,
+            _ => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| BusError::iox("listing nodes", e))?;
+    Ok((alive, dead))
+}
