@@ -8,8 +8,8 @@ use clap::Parser;
 use hexa_bus::{Bridge, BridgeConfig, BusConfig, TransportArgs};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// hexa-bridge — forward topics between this host's iceoryx2 domain and Zenoh, both ways, without echo loops.
@@ -58,7 +58,9 @@ pub fn config(args: &Args) -> anyhow::Result<BridgeConfig> {
     cfg.to_zenoh.extend(args.to_zenoh.iter().cloned());
     cfg.from_zenoh.extend(args.from_zenoh.iter().cloned());
     if cfg.to_zenoh.is_empty() && cfg.from_zenoh.is_empty() {
-        anyhow::bail!("nothing to forward: give --to-zenoh / --from-zenoh or to_zenoh / from_zenoh in the config");
+        anyhow::bail!(
+            "nothing to forward: give --to-zenoh / --from-zenoh or to_zenoh / from_zenoh in the config"
+        );
     }
     Ok(cfg)
 }
@@ -77,10 +79,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             if stop.load(Ordering::Relaxed) {
                 return Ok(ExitCode::SUCCESS);
             }
-            if let Some(hexa_bus::PeerEvent::Joined(n)) = watch.next(Duration::from_millis(100))? {
-                if &n == peer {
-                    break;
-                }
+            if let Some(hexa_bus::PeerEvent::Joined(n)) = watch.next(Duration::from_millis(100))?
+                && &n == peer
+            {
+                break;
             }
         }
     }
@@ -101,7 +103,11 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         );
     }
     bridge.stop()?;
-    Ok(if healthy { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if healthy {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// Parses the arguments and runs; errors go to stderr with exit 1.

@@ -7,10 +7,10 @@
 //! host, one clock).
 
 use crate::bus_cmd::EchoSummary;
-use anyhow::{bail, Context};
-use std::io::{BufRead, BufReader};
-use std::process::{Child, ChildStdout, Command, ExitCode, Stdio};
-use std::time::{Duration, Instant};
+use crate::procs::{Proc, free_port};
+use anyhow::bail;
+use std::process::ExitCode;
+use std::time::Duration;
 
 /// `hexa bench-transport`.
 #[derive(Debug, clap::Args)]
@@ -34,89 +34,6 @@ pub struct BenchArgs {
     pub payloads: Vec<String>,
 }
 
-/// A child process that prints `ready` (or `ready: …`) when set up.
-pub struct Proc {
-    name: String,
-    child: Child,
-    lines: std::sync::mpsc::Receiver<String>,
-}
-
-impl Proc {
-    /// Spawns `hexa ARGS…` (this executable) with stdout captured.
-    pub fn spawn(name: &str, args: &[String]) -> anyhow::Result<Self> {
-        let exe = std::env::current_exe().context("locating the hexa executable")?;
-        let mut child = Command::new(exe)
-            .args(args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .with_context(|| format!("spawning {name}"))?;
-        let stdout: ChildStdout = child.stdout.take().context("stdout")?;
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        Ok(Self {
-            name: name.to_string(),
-            child,
-            lines: rx,
-        })
-    }
-
-    /// Waits for a line starting with `prefix`.
-    pub fn wait_line(&mut self, prefix: &str, timeout: Duration) -> anyhow::Result<String> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(line) if line.starts_with(prefix) => return Ok(line),
-                Ok(_) => {}
-                Err(_) => bail!("{} did not print {prefix:?} within {timeout:?}", self.name),
-            }
-        }
-    }
-
-    /// Sends SIGTERM and waits for the exit.
-    pub fn terminate(mut self) -> anyhow::Result<()> {
-        let pid = self.child.id() as i32;
-        // SAFETY-free: signal-hook's low-level kill is not exposed; use the kill command.
-        let _ = Command::new("kill").arg("-TERM").arg(pid.to_string()).status();
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            if self.child.try_wait()?.is_some() {
-                return Ok(());
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        self.child.kill()?;
-        self.child.wait()?;
-        Ok(())
-    }
-
-    /// Waits for the process to end.
-    pub fn wait(mut self) -> anyhow::Result<std::process::ExitStatus> {
-        Ok(self.child.wait()?)
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
-/// A free TCP port on loopback, chosen by the OS.
-pub fn free_port() -> anyhow::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
-}
-
 fn s(v: &[&str]) -> Vec<String> {
     v.iter().map(|x| x.to_string()).collect()
 }
@@ -134,9 +51,27 @@ fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Resu
     let id = format!("bench{}x{run}", std::process::id());
     let count = a.messages.to_string();
     let rate = a.rate.to_string();
-    let mut echo_args = s(&["bus", "echo", topic, "--quiet", "--idle-timeout", "5", "--warmup", "100", "--count"]);
+    let mut echo_args = s(&[
+        "bus",
+        "echo",
+        topic,
+        "--quiet",
+        "--idle-timeout",
+        "5",
+        "--warmup",
+        "100",
+        "--count",
+    ]);
     echo_args.push(count.clone());
-    let mut burst_args = s(&["bus", "burst", "--topic", topic, "--obstacles", "64", "--count"]);
+    let mut burst_args = s(&[
+        "bus",
+        "burst",
+        "--topic",
+        topic,
+        "--obstacles",
+        "64",
+        "--count",
+    ]);
     burst_args.extend([count, "--rate".into(), rate]);
     let mut helpers = Vec::new();
     let path = match path.strip_suffix("-spin") {
@@ -155,14 +90,28 @@ fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Resu
         "zenoh-p2p" => {
             let ep = format!("tcp/127.0.0.1:{}", free_port()?);
             echo_args.extend(s(&["--transport", "zenoh", "--listen", &ep]));
-            burst_args.extend(s(&["--transport", "zenoh", "--connect", &ep, "--settle", "0.5"]));
+            burst_args.extend(s(&[
+                "--transport",
+                "zenoh",
+                "--connect",
+                &ep,
+                "--settle",
+                "0.5",
+            ]));
         }
         "zenoh-router" => {
             let ep = format!("tcp/127.0.0.1:{}", free_port()?);
             let mut router = Proc::spawn("router", &s(&["bus", "router", "--listen", &ep]))?;
             router.wait_line("ready", Duration::from_secs(10))?;
             helpers.push(router);
-            let client = ["--transport", "zenoh", "--zenoh-mode", "client", "--connect", &ep];
+            let client = [
+                "--transport",
+                "zenoh",
+                "--zenoh-mode",
+                "client",
+                "--connect",
+                &ep,
+            ];
             echo_args.extend(s(&client));
             burst_args.extend(s(&client));
             burst_args.extend(s(&["--settle", "0.5"]));
@@ -172,25 +121,57 @@ fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Resu
             let (dom_a, dom_b) = (format!("{id}a"), format!("{id}b"));
             let mut b = Proc::spawn(
                 "bridge-b",
-                &s(&["bridge", "--node", "bridge-b", "--domain", &dom_b, "--listen", &ep, "--from-zenoh", topic]),
+                &s(&[
+                    "bridge",
+                    "--node",
+                    "bridge-b",
+                    "--domain",
+                    &dom_b,
+                    "--listen",
+                    &ep,
+                    "--from-zenoh",
+                    topic,
+                ]),
             )?;
             b.wait_line("ready", Duration::from_secs(10))?;
             let mut bridge_a = Proc::spawn(
                 "bridge-a",
-                &s(&["bridge", "--node", "bridge-a", "--domain", &dom_a, "--connect", &ep, "--to-zenoh", topic, "--wait-peer", "bridge-b"]),
+                &s(&[
+                    "bridge",
+                    "--node",
+                    "bridge-a",
+                    "--domain",
+                    &dom_a,
+                    "--connect",
+                    &ep,
+                    "--to-zenoh",
+                    topic,
+                    "--wait-peer",
+                    "bridge-b",
+                ]),
             )?;
             bridge_a.wait_line("ready", Duration::from_secs(10))?;
             helpers.push(b);
             helpers.push(bridge_a);
             echo_args.extend(s(&["--transport", "iceoryx2", "--domain", &dom_b]));
-            burst_args.extend(s(&["--transport", "iceoryx2", "--domain", &dom_a, "--settle", "0.3"]));
+            burst_args.extend(s(&[
+                "--transport",
+                "iceoryx2",
+                "--domain",
+                &dom_a,
+                "--settle",
+                "0.3",
+            ]));
         }
         other => bail!("unknown path {other:?}"),
     }
     let mut echo = Proc::spawn("echo", &echo_args)?;
     echo.wait_line("ready", Duration::from_secs(10))?;
     let burst = Proc::spawn("burst", &burst_args)?;
-    let line = echo.wait_line("summary ", Duration::from_secs_f64(a.messages as f64 / a.rate + 30.0))?;
+    let line = echo.wait_line(
+        "summary ",
+        Duration::from_secs_f64(a.messages as f64 / a.rate + 30.0),
+    )?;
     let summary: EchoSummary = serde_json::from_str(&line["summary ".len()..])?;
     burst.wait()?;
     echo.wait()?;
@@ -204,8 +185,20 @@ fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Resu
 pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     let state_shm = std::mem::size_of::<hexa_msgs::VehicleState>();
     let obst_shm = std::mem::size_of::<hexa_msgs::ObstacleSet>();
-    let state_wire = hexa_msgs::encode(&hexa_msgs::VehicleState::new(1.0, 1, [1.0; 8], hexa_msgs::StateSource::Measured)).len();
-    let obst = vec![hexa_msgs::Obstacle { radius: 0.3, ..Default::default() }; 64];
+    let state_wire = hexa_msgs::encode(&hexa_msgs::VehicleState::new(
+        1.0,
+        1,
+        [1.0; 8],
+        hexa_msgs::StateSource::Measured,
+    ))
+    .len();
+    let obst = vec![
+        hexa_msgs::Obstacle {
+            radius: 0.3,
+            ..Default::default()
+        };
+        64
+    ];
     let obst_wire = hexa_msgs::encode(&hexa_msgs::ObstacleSet::from_slice(1.0, 1, &obst)?).len();
     println!(
         "one-way latency between processes: {} messages at {} Hz per row, the first 100 left out as warm-up (payload: state {state_shm} B in shared memory / {state_wire} B on the wire; obstacles64 {obst_shm} B / {obst_wire} B)",
@@ -226,7 +219,14 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
                     ok &= s.received == a.messages;
                     println!(
                         "{:<14} {:<12} | {:>9.1} {:>9.1} {:>9.1} | {:>9} {:>5} {:>9}",
-                        path, payload, s.latency_us[0], s.latency_us[1], s.latency_us[2], s.received, s.gaps, s.malformed
+                        path,
+                        payload,
+                        s.latency_us[0],
+                        s.latency_us[1],
+                        s.latency_us[2],
+                        s.received,
+                        s.gaps,
+                        s.malformed
                     );
                 }
                 Err(e) => {
@@ -236,5 +236,9 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

@@ -1,11 +1,11 @@
 //! `hexa bus …`: look at and exercise the transport — echo a topic, publish a numbered burst,
 //! run a Zenoh router, list and sweep iceoryx2 nodes.
 
-use anyhow::{bail, Context};
-use hexa_bus::{topics, Bus, BusConfig, TransportArgs};
+use anyhow::{Context, bail};
+use hexa_bus::{Bus, BusConfig, TransportArgs, topics};
 use hexa_msgs::{
-    wall_ns, ControllerTelemetry, Health, Message, Obstacle, ObstacleSet, StateSource,
-    VehicleState, VelocityCommand,
+    ControllerTelemetry, Health, Message, Obstacle, ObstacleSet, StateSource, VehicleState,
+    VelocityCommand, wall_ns,
 };
 use serde::Serialize;
 use std::io::Write;
@@ -137,7 +137,10 @@ fn echo(a: &EchoArgs) -> anyhow::Result<ExitCode> {
         "obstacles" => echo_topic(a, topics::OBSTACLES),
         "telemetry" => echo_topic::<ControllerTelemetry>(a, topics::TELEMETRY),
         "health" => echo_topic::<Health>(a, topics::HEALTH),
-        other => bail!("unknown topic {other:?} (known: {})", topics::ALL_TOPICS.join(", ")),
+        other => bail!(
+            "unknown topic {other:?} (known: {})",
+            topics::ALL_TOPICS.join(", ")
+        ),
     }
 }
 
@@ -152,7 +155,11 @@ fn echo_topic<T: Message>(a: &EchoArgs, topic: hexa_bus::Topic<T>) -> anyhow::Re
     let mut latencies = Vec::new();
     let mut last = Instant::now();
     while a.count.is_none_or(|c| sub.stats().received < c) {
-        let wait = if a.spin_us > 0 { Duration::from_millis(5) } else { Duration::from_millis(100) };
+        let wait = if a.spin_us > 0 {
+            Duration::from_millis(5)
+        } else {
+            Duration::from_millis(100)
+        };
         match sub.recv_timeout(wait)? {
             Some(m) => {
                 let latency_us = wall_ns().saturating_sub(m.wall_ns()) as f64 * 1e-3;
@@ -205,14 +212,14 @@ fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
         .collect();
     enum P {
         State(hexa_bus::Publisher<VehicleState>),
-        Obstacles(hexa_bus::Publisher<ObstacleSet>, ObstacleSet),
+        Obstacles(hexa_bus::Publisher<ObstacleSet>, Box<ObstacleSet>),
         Command(hexa_bus::Publisher<VelocityCommand>),
     }
     let mut p = match a.topic.as_str() {
         "state" => P::State(bus.publisher(topics::STATE)?),
         "obstacles" => P::Obstacles(
             bus.publisher(topics::OBSTACLES)?,
-            ObstacleSet::from_slice(0.0, 0, &obstacles).context("--obstacles")?,
+            Box::new(ObstacleSet::from_slice(0.0, 0, &obstacles).context("--obstacles")?),
         ),
         "command" => P::Command(bus.publisher(topics::COMMAND)?),
         other => bail!("burst publishes state, obstacles or command, not {other:?}"),
@@ -251,7 +258,11 @@ fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
             })?,
         }
     }
-    eprintln!("hexa bus burst: published {} messages in {:.3} s", a.count, start.elapsed().as_secs_f64());
+    eprintln!(
+        "hexa bus burst: published {} messages in {:.3} s",
+        a.count,
+        start.elapsed().as_secs_f64()
+    );
     // Give Zenoh a moment to flush before the session closes.
     std::thread::sleep(Duration::from_millis(100));
     Ok(ExitCode::SUCCESS)
@@ -270,7 +281,9 @@ fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
     signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
     let session = {
         use zenoh::Wait;
-        zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("opening the router: {e}"))?
+        zenoh::open(cfg)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("opening the router: {e}"))?
     };
     println!("ready: zenoh router {} on {:?}", session.zid(), a.listen);
     std::io::stdout().flush()?;

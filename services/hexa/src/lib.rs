@@ -11,5 +11,6 @@
 pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
+pub mod procs;
 pub mod sim_cmd;
 pub mod solve_cmd;

@@ -10,12 +10,10 @@ use crate::error::BusError;
 use crate::iox::{IoxContext, IoxPublisher};
 use crate::topics::{self, VehicleId};
 use crate::zenoh_backend::{Received, ZenohContext};
-use hexa_msgs::{
-    ControllerTelemetry, Health, Message, ObstacleSet, VehicleState, VelocityCommand,
-};
+use hexa_msgs::{ControllerTelemetry, Health, Message, ObstacleSet, VehicleState, VelocityCommand};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -90,17 +88,18 @@ impl Bridge {
         let mut own_ids = Vec::new();
         for topic in &config.from_zenoh {
             let c = Arc::new(RouteCounters::default());
-            bridge.counters.push((format!("{topic} zenoh→iceoryx2"), c.clone()));
+            bridge
+                .counters
+                .push((format!("{topic} zenoh→iceoryx2"), c.clone()));
             let handle = spawn_from_zenoh(topic, &iox, &zenoh, stop.clone(), c, &mut own_ids)?;
             bridge.threads.push((topic.clone(), handle));
         }
         for topic in &config.to_zenoh {
             let c = Arc::new(RouteCounters::default());
-            bridge.counters.push((format!("{topic} iceoryx2→zenoh"), c.clone()));
-            let own = own_ids
-                .iter()
-                .find(|(t, _)| t == topic)
-                .map(|(_, id)| *id);
+            bridge
+                .counters
+                .push((format!("{topic} iceoryx2→zenoh"), c.clone()));
+            let own = own_ids.iter().find(|(t, _)| t == topic).map(|(_, id)| *id);
             let handle = spawn_to_zenoh(topic, &iox, &zenoh, stop.clone(), c, own)?;
             bridge.threads.push((topic.clone(), handle));
         }

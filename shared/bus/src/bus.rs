@@ -1,13 +1,13 @@
 //! The one API: a [`Bus`] opened from a [`BusConfig`] gives typed publishers and subscribers,
 //! the same calls over either transport.
 
+use crate::VehicleId;
 use crate::config::{BusConfig, TransportKind};
 use crate::error::BusError;
 use crate::iox::{IoxContext, IoxPublisher, IoxSubscriber};
 use crate::stats::LinkStats;
-use crate::topics::{check_name, Topic};
+use crate::topics::{Topic, check_name};
 use crate::zenoh_backend::{PeerWatch, Received, ZenohContext, ZenohPublisher, ZenohSubscriber};
-use crate::VehicleId;
 use hexa_msgs::Message;
 use std::marker::PhantomData;
 use std::time::{Duration, Instant};
@@ -36,7 +36,10 @@ impl Bus {
         let (backend, presence) = match config.transport {
             TransportKind::Iceoryx2 => {
                 let cfg = config.iceoryx2.iceoryx_config()?;
-                (Backend::Iox(IoxContext::open(&cfg, &config.vehicle, node)?), None)
+                (
+                    Backend::Iox(IoxContext::open(&cfg, &config.vehicle, node)?),
+                    None,
+                )
             }
             TransportKind::Zenoh => {
                 let ctx = ZenohContext::open(config.zenoh.zenoh_config()?, &config.vehicle)?;
@@ -73,8 +76,10 @@ impl Bus {
     /// A publisher on `topic`.
     pub fn publisher<T: Message>(&self, topic: Topic<T>) -> Result<Publisher<T>, BusError> {
         let inner = match &self.backend {
-            Backend::Iox(ctx) => PubInner::Iox(ctx.publisher::<T>(topic.name())?),
-            Backend::Zenoh(ctx) => PubInner::Zenoh(ctx.publisher(topic.name(), false)?, PhantomData),
+            Backend::Iox(ctx) => PubInner::Iox(Box::new(ctx.publisher::<T>(topic.name())?)),
+            Backend::Zenoh(ctx) => {
+                PubInner::Zenoh(ctx.publisher(topic.name(), false)?, PhantomData)
+            }
         };
         Ok(Publisher {
             inner,
@@ -85,7 +90,7 @@ impl Bus {
     /// A subscriber on `topic`.
     pub fn subscriber<T: Message>(&self, topic: Topic<T>) -> Result<Subscriber<T>, BusError> {
         let inner = match &self.backend {
-            Backend::Iox(ctx) => SubInner::Iox(ctx.subscriber::<T>(topic.name())?),
+            Backend::Iox(ctx) => SubInner::Iox(Box::new(ctx.subscriber::<T>(topic.name())?)),
             Backend::Zenoh(ctx) => SubInner::Zenoh(ctx.subscriber(topic.name(), false)?),
         };
         Ok(Subscriber {
@@ -108,7 +113,8 @@ impl Bus {
 }
 
 enum PubInner<T: Message> {
-    Iox(IoxPublisher<T>),
+    // Boxed: iceoryx2's port is ~1.5 kB, Zenoh's ~100 B.
+    Iox(Box<IoxPublisher<T>>),
     Zenoh(ZenohPublisher, PhantomData<T>),
 }
 
@@ -136,7 +142,7 @@ impl<T: Message> Publisher<T> {
 }
 
 enum SubInner<T: Message> {
-    Iox(IoxSubscriber<T>),
+    Iox(Box<IoxSubscriber<T>>),
     Zenoh(ZenohSubscriber),
 }
 

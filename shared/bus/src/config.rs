@@ -15,7 +15,7 @@
 //! lease_ms = 3000
 //! ```
 
-use crate::topics::{check_name, InvalidName, VehicleId};
+use crate::topics::{InvalidName, VehicleId, check_name};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -165,8 +165,9 @@ impl ZenohSettings {
             reason: e.to_string(),
         };
         let mut c = match &self.config_file {
-            Some(path) => zenoh::Config::from_file(path)
-                .map_err(|e| zerr(&path.display().to_string(), e))?,
+            Some(path) => {
+                zenoh::Config::from_file(path).map_err(|e| zerr(&path.display().to_string(), e))?
+            }
             None => zenoh::Config::default(),
         };
         if let Some(mode) = self.mode {
@@ -176,7 +177,10 @@ impl ZenohSettings {
         let list = |v: &[String]| {
             format!(
                 "[{}]",
-                v.iter().map(|e| format!("\"{e}\"")).collect::<Vec<_>>().join(",")
+                v.iter()
+                    .map(|e| format!("\"{e}\""))
+                    .collect::<Vec<_>>()
+                    .join(",")
             )
         };
         if !self.listen.is_empty() {
@@ -189,7 +193,11 @@ impl ZenohSettings {
         }
         c.insert_json5(
             "scouting/multicast/enabled",
-            if self.multicast_scouting { "true" } else { "false" },
+            if self.multicast_scouting {
+                "true"
+            } else {
+                "false"
+            },
         )
         .map_err(|e| zerr("multicast_scouting", e))?;
         if let Some(lease) = self.lease_ms {

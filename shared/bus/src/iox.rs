@@ -5,9 +5,9 @@
 //! starts first creates it and the others open it. Dead nodes' leftovers are swept when a node
 //! is created and when a service is opened, so a service killed with SIGKILL restarts at once.
 
+use crate::VehicleId;
 use crate::error::BusError;
 use crate::topics::data_key;
-use crate::VehicleId;
 use hexa_msgs::Message;
 use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::node::NodeView;
@@ -86,7 +86,8 @@ impl IoxContext {
     }
 
     fn service_name(&self, topic: &str) -> Result<ServiceName, BusError> {
-        ServiceName::new(&data_key(&self.vehicle, topic)).map_err(|e| BusError::iox("service name", e))
+        ServiceName::new(&data_key(&self.vehicle, topic))
+            .map_err(|e| BusError::iox("service name", e))
     }
 
     fn pubsub<T: Message>(

@@ -30,9 +30,11 @@ pub use bridge::{Bridge, BridgeConfig, RouteCounters};
 pub use bus::{Bus, Publisher, Subscriber};
 #[cfg(feature = "cli")]
 pub use cli::TransportArgs;
-pub use config::{BusConfig, ConfigError, IceoryxSettings, TransportKind, ZenohMode, ZenohSettings};
+pub use config::{
+    BusConfig, ConfigError, IceoryxSettings, TransportKind, ZenohMode, ZenohSettings,
+};
 pub use error::BusError;
-pub use iox::{list_nodes, sweep_dead_nodes, SweepReport};
+pub use iox::{SweepReport, list_nodes, sweep_dead_nodes};
 pub use stats::LinkStats;
 pub use topics::{Topic, VehicleId};
 pub use zenoh_backend::{PeerEvent, PeerWatch};

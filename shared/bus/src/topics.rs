@@ -3,9 +3,7 @@
 //! Layout: `hexa/<vehicle>/<topic>` for data and `hexa/<vehicle>/alive/<node>` for liveliness,
 //! the same strings on both transports.
 
-use hexa_msgs::{
-    ControllerTelemetry, Health, Message, ObstacleSet, VehicleState, VelocityCommand,
-};
+use hexa_msgs::{ControllerTelemetry, Health, Message, ObstacleSet, VehicleState, VelocityCommand};
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 
@@ -22,7 +20,8 @@ pub struct InvalidName(pub String);
 pub(crate) fn check_name(s: &str) -> Result<(), InvalidName> {
     let ok = !s.is_empty()
         && s.len() <= 32
-        && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
     if ok {
         Ok(())
     } else {
@@ -110,7 +109,14 @@ pub const TELEMETRY: Topic<ControllerTelemetry> = Topic::new("telemetry");
 pub const HEALTH: Topic<Health> = Topic::new("health");
 
 /// Names of every topic, for configuration files and the bridge.
-pub const ALL_TOPICS: [&str; 6] = ["state", "true_state", "command", "obstacles", "telemetry", "health"];
+pub const ALL_TOPICS: [&str; 6] = [
+    "state",
+    "true_state",
+    "command",
+    "obstacles",
+    "telemetry",
+    "health",
+];
 
 /// `hexa/<vehicle>/<topic>`: the iceoryx2 service name and the Zenoh key expression.
 pub fn data_key(vehicle: &VehicleId, topic: &str) -> String {

@@ -2,15 +2,15 @@
 //! order (TCP, blocking congestion control), express (not batched) for latency; liveliness
 //! tokens announce each node so peers see each other come and go.
 
+use crate::VehicleId;
 use crate::error::BusError;
 use crate::topics::{data_key, liveliness_key, liveliness_pattern, node_of_liveliness_key};
-use crate::VehicleId;
-use hexa_msgs::{decode, encode, DecodeError, Message};
+use hexa_msgs::{DecodeError, Message, decode, encode};
 use std::time::Duration;
+use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::{Locality, Sample, SampleKind};
-use zenoh::Wait;
 
 /// Samples a subscription queues before Zenoh's receive task waits for the reader.
 const QUEUE: usize = 4096;
@@ -33,7 +33,11 @@ impl ZenohContext {
         })
     }
 
-    pub(crate) fn publisher(&self, topic: &str, remote_only: bool) -> Result<ZenohPublisher, BusError> {
+    pub(crate) fn publisher(
+        &self,
+        topic: &str,
+        remote_only: bool,
+    ) -> Result<ZenohPublisher, BusError> {
         let mut builder = self
             .session
             .declare_publisher(data_key(&self.vehicle, topic))
@@ -49,7 +53,11 @@ impl ZenohContext {
         Ok(ZenohPublisher { publisher })
     }
 
-    pub(crate) fn subscriber(&self, topic: &str, remote_only: bool) -> Result<ZenohSubscriber, BusError> {
+    pub(crate) fn subscriber(
+        &self,
+        topic: &str,
+        remote_only: bool,
+    ) -> Result<ZenohSubscriber, BusError> {
         let mut builder = self
             .session
             .declare_subscriber(data_key(&self.vehicle, topic))
@@ -63,7 +71,10 @@ impl ZenohContext {
         Ok(ZenohSubscriber { subscriber })
     }
 
-    pub(crate) fn announce(&self, node: &str) -> Result<zenoh::liveliness::LivelinessToken, BusError> {
+    pub(crate) fn announce(
+        &self,
+        node: &str,
+    ) -> Result<zenoh::liveliness::LivelinessToken, BusError> {
         self.session
             .liveliness()
             .declare_token(liveliness_key(&self.vehicle, node))
@@ -128,7 +139,10 @@ impl ZenohSubscriber {
         }
     }
 
-    pub(crate) fn recv_timeout<T: Message>(&self, timeout: Duration) -> Result<Option<Received<T>>, BusError> {
+    pub(crate) fn recv_timeout<T: Message>(
+        &self,
+        timeout: Duration,
+    ) -> Result<Option<Received<T>>, BusError> {
         match self.subscriber.recv_timeout(timeout) {
             Ok(Some(s)) => Ok(Some(Self::convert(s))),
             Ok(None) => Ok(None),

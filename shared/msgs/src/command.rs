@@ -1,6 +1,6 @@
 //! The velocity command from the controller to the vehicle.
 
-use crate::{code_enum, UnknownCode};
+use crate::{UnknownCode, code_enum};
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 

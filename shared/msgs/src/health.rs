@@ -1,6 +1,6 @@
 //! Heartbeats: each service says who it is, how it is, and what its links have seen.
 
-use crate::{code_enum, UnknownCode};
+use crate::{UnknownCode, code_enum};
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 

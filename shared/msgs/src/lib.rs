@@ -20,10 +20,10 @@ mod wire;
 
 pub use command::{CommandMode, VelocityCommand};
 pub use health::{Health, HealthState, ServiceKind};
-pub use obstacles::{Obstacle, ObstacleSet, OBSTACLE_CAPACITY};
+pub use obstacles::{OBSTACLE_CAPACITY, Obstacle, ObstacleSet};
 pub use state::{StateSource, VehicleState};
 pub use telemetry::{ControllerTelemetry, SolveOutcome};
-pub use wire::{decode, encode, DecodeError, Message, SCHEMA_VERSION};
+pub use wire::{DecodeError, Message, SCHEMA_VERSION, decode, encode};
 
 /// A `u32` code that names no variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]

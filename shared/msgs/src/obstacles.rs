@@ -26,7 +26,10 @@ pub struct Obstacle {
 impl Obstacle {
     /// True when every number is finite and the radius is not negative.
     pub fn is_valid(&self) -> bool {
-        self.position.iter().chain(&self.velocity).all(|v| v.is_finite())
+        self.position
+            .iter()
+            .chain(&self.velocity)
+            .all(|v| v.is_finite())
             && self.radius.is_finite()
             && self.radius >= 0.0
     }
@@ -73,9 +76,15 @@ impl ObstacleSet {
     }
 
     /// A set holding `obstacles`; refused beyond the capacity.
-    pub fn from_slice(stamp_s: f64, seq: u64, obstacles: &[Obstacle]) -> Result<Self, CapacityExceeded> {
+    pub fn from_slice(
+        stamp_s: f64,
+        seq: u64,
+        obstacles: &[Obstacle],
+    ) -> Result<Self, CapacityExceeded> {
         if obstacles.len() > OBSTACLE_CAPACITY {
-            return Err(CapacityExceeded { count: obstacles.len() });
+            return Err(CapacityExceeded {
+                count: obstacles.len(),
+            });
         }
         let mut set = Self::empty(stamp_s, seq);
         set.obstacles[..obstacles.len()].copy_from_slice(obstacles);

@@ -1,6 +1,6 @@
 //! The vehicle's state.
 
-use crate::{code_enum, UnknownCode};
+use crate::{UnknownCode, code_enum};
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 

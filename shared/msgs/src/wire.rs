@@ -1,17 +1,23 @@
 //! The Zenoh wire form: `postcard(SCHEMA_VERSION, tag, message)`, one encoder and one decoder.
 
 use crate::{
-    ControllerTelemetry, Health, ObstacleSet, VehicleState, VelocityCommand, OBSTACLE_CAPACITY,
+    ControllerTelemetry, Health, OBSTACLE_CAPACITY, ObstacleSet, VehicleState, VelocityCommand,
 };
-use serde::de::DeserializeOwned;
 use serde::Serialize;
+use serde::de::DeserializeOwned;
 
 /// The wire schema version; a decoder refuses any other.
 pub const SCHEMA_VERSION: u16 = 1;
 
 /// What every message type provides.
 pub trait Message:
-    Copy + std::fmt::Debug + Serialize + DeserializeOwned + iceoryx2::prelude::ZeroCopySend + Send + 'static
+    Copy
+    + std::fmt::Debug
+    + Serialize
+    + DeserializeOwned
+    + iceoryx2::prelude::ZeroCopySend
+    + Send
+    + 'static
 {
     /// Distinguishes message types on the wire.
     const TAG: u8;
@@ -88,7 +94,8 @@ pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, DecodeError> {
 }
 
 fn code<E>(r: Result<E, crate::UnknownCode>) -> Result<(), DecodeError> {
-    r.map(|_| ()).map_err(|e| DecodeError::Invalid(e.to_string()))
+    r.map(|_| ())
+        .map_err(|e| DecodeError::Invalid(e.to_string()))
 }
 
 macro_rules! message {
@@ -115,11 +122,17 @@ macro_rules! message {
 
 message!(VehicleState, 1, "state", |m| code(m.source()));
 message!(VelocityCommand, 2, "command", |m| code(m.mode()));
-message!(ObstacleSet, 3, "obstacles", |m| if m.count as usize <= OBSTACLE_CAPACITY {
-    Ok(())
-} else {
-    Err(DecodeError::Invalid(format!("obstacle count {}", m.count)))
-});
+message!(
+    ObstacleSet,
+    3,
+    "obstacles",
+    |m| if m.count as usize <= OBSTACLE_CAPACITY {
+        Ok(())
+    } else {
+        Err(DecodeError::Invalid(format!("obstacle count {}", m.count)))
+    }
+);
 message!(ControllerTelemetry, 4, "telemetry", |m| code(m.outcome())
     .and(code(crate::CommandMode::from_code(m.mode))));
-message!(Health, 5, "health", |m| code(m.service()).and(code(m.state())));
+message!(Health, 5, "health", |m| code(m.service())
+    .and(code(m.state())));

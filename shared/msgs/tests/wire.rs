@@ -5,7 +5,12 @@ use hexa_msgs::*;
 use proptest::prelude::*;
 
 fn state() -> VehicleState {
-    VehicleState::new(12.5, 7, [1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0.4, 0.5], StateSource::Measured)
+    VehicleState::new(
+        12.5,
+        7,
+        [1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0.4, 0.5],
+        StateSource::Measured,
+    )
 }
 
 fn obstacles(n: usize) -> ObstacleSet {
@@ -68,20 +73,38 @@ fn the_wire_form_of_a_small_obstacle_set_is_small() {
 fn wrong_version_tag_and_trailing_bytes_are_refused() {
     let mut bytes = encode(&state());
     bytes.push(0);
-    assert_eq!(decode::<VehicleState>(&bytes), Err(DecodeError::Trailing(1)));
+    assert_eq!(
+        decode::<VehicleState>(&bytes),
+        Err(DecodeError::Trailing(1))
+    );
     let bytes = postcard::to_allocvec(&(SCHEMA_VERSION + 1, 1u8, state())).expect("encodes");
-    assert!(matches!(decode::<VehicleState>(&bytes), Err(DecodeError::Version { .. })));
+    assert!(matches!(
+        decode::<VehicleState>(&bytes),
+        Err(DecodeError::Version { .. })
+    ));
     let bytes = encode(&state());
-    assert!(matches!(decode::<VelocityCommand>(&bytes), Err(DecodeError::Tag { .. })));
-    assert!(matches!(decode::<VehicleState>(&bytes[..bytes.len() - 3]), Err(DecodeError::Malformed(_))));
-    assert!(matches!(decode::<VehicleState>(&[]), Err(DecodeError::Malformed(_))));
+    assert!(matches!(
+        decode::<VelocityCommand>(&bytes),
+        Err(DecodeError::Tag { .. })
+    ));
+    assert!(matches!(
+        decode::<VehicleState>(&bytes[..bytes.len() - 3]),
+        Err(DecodeError::Malformed(_))
+    ));
+    assert!(matches!(
+        decode::<VehicleState>(&[]),
+        Err(DecodeError::Malformed(_))
+    ));
 }
 
 #[test]
 fn out_of_domain_codes_and_counts_are_refused() {
     let mut s = state();
     s.source = 99;
-    assert!(matches!(decode::<VehicleState>(&encode(&s)), Err(DecodeError::Invalid(_))));
+    assert!(matches!(
+        decode::<VehicleState>(&encode(&s)),
+        Err(DecodeError::Invalid(_))
+    ));
     // A wire set with more obstacles than the capacity.
     #[derive(serde::Serialize)]
     struct Big {
@@ -97,7 +120,10 @@ fn out_of_domain_codes_and_counts_are_refused() {
         obstacles: vec![Obstacle::default(); OBSTACLE_CAPACITY + 1],
     };
     let bytes = postcard::to_allocvec(&(SCHEMA_VERSION, 3u8, big)).expect("encodes");
-    assert!(decode::<ObstacleSet>(&bytes).is_err(), "over capacity is refused");
+    assert!(
+        decode::<ObstacleSet>(&bytes).is_err(),
+        "over capacity is refused"
+    );
     assert!(ObstacleSet::from_slice(0.0, 0, &vec![Obstacle::default(); 65]).is_err());
 }
 
