@@ -19,11 +19,22 @@ pub enum Command {
     /// Fly a scenario in one process on a lockstep clock (deterministic for its seed) and
     /// print a summary.
     Sim(SimArgs),
+    /// Fly a scenario with the four services as separate processes over iceoryx2, then print
+    /// the same summary as `hexa sim` (the main command).
+    Run(crate::run_cmd::RunArgs),
     /// Solve one optimal-control problem (JSON) to convergence and print plan, cost and status.
     Solve(SolveArgs),
     /// Look at and exercise the transport (echo, burst, router, nodes).
     #[command(subcommand)]
     Bus(crate::bus_cmd::BusCommand),
+    /// The plant simulator service (also the `plant-sim` binary).
+    PlantSim(hexa_plant_sim::Args),
+    /// The obstacle service (also the `obstacle-gen` binary).
+    ObstacleGen(hexa_obstacle_gen::Args),
+    /// The NMPC service (also the `controller` binary).
+    Controller(hexa_controller::Args),
+    /// The MCAP recorder service (also the `logger` binary).
+    Logger(hexa_logger::Args),
     /// Forward topics between this host's iceoryx2 domain and Zenoh (the hexa-bridge service).
     Bridge(hexa_bridge::Args),
     /// Measure one-way latency between processes over iceoryx2, Zenoh and the bridge.
@@ -71,9 +82,14 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => crate::sim_cmd::run(&args),
+        Command::Run(args) => crate::run_cmd::run(&args),
         Command::Solve(args) => crate::solve_cmd::run(&args),
         Command::Bus(cmd) => crate::bus_cmd::run(&cmd),
         Command::Bridge(args) => hexa_bridge::run(&args),
+        Command::PlantSim(args) => hexa_plant_sim::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::ObstacleGen(args) => hexa_obstacle_gen::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Controller(args) => hexa_controller::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Logger(args) => hexa_logger::run(&args).map(|()| ExitCode::SUCCESS),
         Command::BenchTransport(args) => crate::bench_transport::run(&args),
     };
     match result {

@@ -1,6 +1,7 @@
 //! The `hexa` command as a library: each subcommand is a module with a `run` taking its
 //! parsed arguments, so tests drive them in-process.
 //!
+//! * `hexa run SCENARIO [--clock realtime|lockstep]` — the four services as processes;
 //! * `hexa sim SCENARIO [--json FILE]` — the closed loop in one process, lockstep clock;
 //! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON;
 //! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
@@ -12,5 +13,6 @@ pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
 pub mod procs;
+pub mod run_cmd;
 pub mod sim_cmd;
 pub mod solve_cmd;

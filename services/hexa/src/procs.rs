@@ -57,8 +57,13 @@ impl Proc {
         }
     }
 
-    /// Sends SIGTERM and waits for the exit.
-    pub fn terminate(mut self) -> anyhow::Result<()> {
+    /// The exit status if the process has ended.
+    pub fn try_wait(&mut self) -> anyhow::Result<Option<std::process::ExitStatus>> {
+        Ok(self.child.try_wait()?)
+    }
+
+    /// Sends SIGTERM and waits for the exit (SIGKILL after 5 s).
+    pub fn terminate(mut self) -> anyhow::Result<std::process::ExitStatus> {
         let pid = self.child.id() as i32;
         let _ = Command::new("kill")
             .arg("-TERM")
@@ -66,14 +71,13 @@ impl Proc {
             .status();
         let deadline = Instant::now() + Duration::from_secs(5);
         while Instant::now() < deadline {
-            if self.child.try_wait()?.is_some() {
-                return Ok(());
+            if let Some(status) = self.child.try_wait()? {
+                return Ok(status);
             }
             std::thread::sleep(Duration::from_millis(20));
         }
         self.child.kill()?;
-        self.child.wait()?;
-        Ok(())
+        Ok(self.child.wait()?)
     }
 
     /// The next line, waiting up to `timeout`.

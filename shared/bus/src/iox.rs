@@ -32,6 +32,8 @@ const MAX_NODES: usize = 32;
 const BUFFER: usize = 512;
 /// A late subscriber receives the last sample.
 const HISTORY: usize = 1;
+/// Shorter waits are not handed to iceoryx2 (see `IoxSubscriber::recv_timeout`).
+const MIN_WAIT: Duration = Duration::from_micros(5);
 
 /// The iceoryx2 side of a process: its node in one domain.
 pub(crate) struct IoxContext {
@@ -235,12 +237,20 @@ impl<T: Message> IoxSubscriber<T> {
                 return Ok(Some(s));
             }
             let now = Instant::now();
-            if now >= deadline {
+            // iceoryx2 passes the timeout to SO_RCVTIMEO in whole microseconds, where zero
+            // means "wait forever": never hand it less than a few microseconds.
+            if now + MIN_WAIT >= deadline {
                 return Ok(None);
             }
-            self.listener
-                .timed_wait(|_| {}, deadline - now)
-                .map_err(|e| BusError::iox("waiting", e))?;
+            match self.listener.timed_wait(|_| {}, deadline - now) {
+                Ok(_) => {}
+                // A signal (SIGTERM, SIGINT) interrupted the wait: return so the caller can
+                // look at its stop flag.
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                    return self.try_recv();
+                }
+                Err(e) => return Err(BusError::iox("waiting", e)),
+            }
         }
     }
 }

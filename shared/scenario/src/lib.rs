@@ -14,7 +14,7 @@ mod obstacles;
 mod reference;
 
 pub use disturbances::{Noise, NoiseSpec, WindSpec};
-pub use obstacles::{Axis, Motion, ObstacleSpec};
+pub use obstacles::{Axis, Motion, ObstacleSpec, random_field};
 pub use reference::{Reference, SineSum, SineTerm, Waypoint};
 
 use hexa_model::{ModelError, ModelFile, State, VehicleModel};

@@ -135,3 +135,39 @@ impl ObstacleSpec {
         }
     }
 }
+
+/// `count` static obstacles near (not on) a reference path, from a fixed seed: each sits
+/// 0.7–2.7 m from the reference at a random time in 2–30 s, radius 0.1–0.4 m, ids from
+/// `first_id`. For stress runs and benchmarks.
+pub fn random_field(
+    reference: &crate::Reference,
+    count: usize,
+    seed: u64,
+    first_id: u32,
+) -> Vec<ObstacleSpec> {
+    let mut state = seed;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..count)
+        .map(|i| {
+            let t = 2.0 + next() * 28.0;
+            let r = reference.pose_at(t);
+            let (theta, phi) = (next() * std::f64::consts::TAU, (next() - 0.5) * 2.0);
+            let offset = 0.7 + next() * 2.0;
+            ObstacleSpec {
+                id: first_id + i as u32,
+                position: [
+                    r[0] + offset * theta.cos() * phi.cos(),
+                    r[1] + offset * theta.sin() * phi.cos(),
+                    r[2] + offset * phi.sin() * 0.5,
+                ],
+                radius: 0.1 + 0.3 * next(),
+                motion: Motion::Static,
+            }
+        })
+        .collect()
+}

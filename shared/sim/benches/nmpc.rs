@@ -7,7 +7,7 @@
 
 use hexa_nmpc::ocp_qp::OcpQpDims;
 use hexa_nmpc::{ClarabelBackend, QpSettings};
-use hexa_scenario::{Motion, ObstacleSpec, Scenario};
+use hexa_scenario::{ObstacleSpec, Scenario};
 use std::path::PathBuf;
 
 fn arg_list(args: &[String], flag: &str, default: &[usize]) -> Vec<usize> {
@@ -18,34 +18,16 @@ fn arg_list(args: &[String], flag: &str, default: &[usize]) -> Vec<usize> {
         .unwrap_or_else(|| default.to_vec())
 }
 
-/// Extra obstacles near (not on) the reference path, from a fixed seed.
+/// The scenario's obstacles, then a seeded random field near the path, `count` in all.
 fn field(scenario: &Scenario, count: usize) -> Vec<ObstacleSpec> {
-    let mut seed: u64 = 42;
-    let mut next = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
     let mut out = scenario.spec.obstacles.clone();
-    let mut id = 100;
-    while out.len() < count {
-        let t = 2.0 + next() * 28.0;
-        let r = scenario.spec.reference.pose_at(t);
-        let (theta, phi) = (next() * std::f64::consts::TAU, (next() - 0.5) * 2.0);
-        let offset = 0.7 + next() * 2.0;
-        out.push(ObstacleSpec {
-            id,
-            position: [
-                r[0] + offset * theta.cos() * phi.cos(),
-                r[1] + offset * theta.sin() * phi.cos(),
-                r[2] + offset * phi.sin() * 0.5,
-            ],
-            radius: 0.1 + 0.3 * next(),
-            motion: Motion::Static,
-        });
-        id += 1;
-    }
+    let extra = count.saturating_sub(out.len());
+    out.extend(hexa_scenario::random_field(
+        &scenario.spec.reference,
+        extra,
+        42,
+        100,
+    ));
     out.truncate(count);
     out
 }

@@ -4,12 +4,10 @@
 //! the same trajectory bit for bit on any machine.
 
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::plant::{Plant, TrueSample};
-use crate::random::{MeasurementNoise, Wind};
+use crate::plant::TrueSample;
+use crate::runners::{ControllerRunner, PlantRunner};
 use hexa_model::{Input, State};
-use hexa_nmpc::{
-    BuildError, Deadline, Nmpc, ObstacleEstimate, Pose, Telemetry, TickError, TickInput,
-};
+use hexa_nmpc::{BuildError, Deadline, ObstacleEstimate, Pose, Telemetry, TickError};
 use hexa_scenario::Scenario;
 use nalgebra::Vector3;
 
@@ -77,18 +75,9 @@ pub fn run_lockstep(
     mut progress: impl FnMut(Progress),
 ) -> Result<SimResult, SimError> {
     let spec = &scenario.spec;
-    let settings = spec.controller.nmpc.clone();
-    let (n, ts) = (settings.horizon, settings.sample_time_s);
-    let safety_radius = settings.safety_radius_m;
-    let mut nmpc = Nmpc::new(scenario.controller_model.clone(), settings)?;
-    let mut plant = Plant::new(
-        scenario.plant_model.clone(),
-        spec.run.plant_substep_s,
-        Wind::new(spec.wind, spec.run.seed),
-        scenario.initial_state(),
-    )
-    .ok_or(SimError::Plant)?;
-    let mut noise = MeasurementNoise::new(spec.noise, spec.run.seed);
+    let safety_radius = spec.controller.nmpc.safety_radius_m;
+    let mut controller = ControllerRunner::new(scenario)?;
+    let mut plant = PlantRunner::new(scenario)?;
     let mut acc = MetricsAccumulator::new(spec.run.metrics_from_s, safety_radius);
     let ticks = scenario.ticks();
     let substeps = scenario.substeps_per_period();
@@ -98,23 +87,20 @@ pub fn run_lockstep(
     let mut records = Vec::with_capacity(ticks);
     let mut obstacles = Vec::new();
     let mut obstacles_true = Vec::new();
-    let mut reference = Vec::new();
     let mut last_command = Input::zeros();
     let mut next_progress = 1.0;
 
     for tick in 0..ticks {
         let t = tick as f64 * period;
-        let measured = noise.measure(plant.state());
+        let measured = plant.measure();
         obstacles_at(scenario, t, &mut obstacles);
-        reference_window(scenario, t, ts, n, &mut reference);
-        let input = TickInput {
-            time_s: t,
-            state: measured,
+        let (command, telemetry) = match controller.tick(
+            t,
+            measured,
             last_command,
-            reference: &reference,
-            obstacles: &obstacles,
-        };
-        let (command, telemetry) = match nmpc.tick(&input, Deadline::IterationsOnly) {
+            &obstacles,
+            Deadline::IterationsOnly,
+        ) {
             Ok(r) => {
                 acc.add_tick(&r.telemetry);
                 (r.command, Some(r.telemetry))
@@ -133,7 +119,7 @@ pub fn run_lockstep(
             command,
             telemetry,
         });
-        plant.advance(&command, substeps, |s| {
+        plant.advance_period(&command, |s| {
             record_sample(scenario, &s, &mut obstacles_true, &mut acc);
             trajectory.push(s);
         });
@@ -147,10 +133,7 @@ pub fn run_lockstep(
             next_progress += 1.0;
         }
     }
-    let last = TrueSample {
-        t_s: plant.time_s(),
-        x: *plant.state(),
-    };
+    let last = plant.true_sample();
     record_sample(scenario, &last, &mut obstacles_true, &mut acc);
     trajectory.push(last);
     Ok(SimResult {

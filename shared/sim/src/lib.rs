@@ -12,6 +12,7 @@ mod closed_loop;
 mod metrics;
 mod plant;
 mod random;
+mod runners;
 
 pub use closed_loop::{
     Progress, SimError, SimResult, TickRecord, obstacles_at, reference_window, run_lockstep,
@@ -19,3 +20,4 @@ pub use closed_loop::{
 pub use metrics::{Metrics, MetricsAccumulator, SolveTimes};
 pub use plant::{Plant, TrueSample};
 pub use random::{MeasurementNoise, Wind};
+pub use runners::{ControllerRunner, PlantRunner};

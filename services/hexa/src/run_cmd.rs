@@ -1,0 +1,280 @@
+//! `hexa run`: the four services as child processes over iceoryx2 — started, watched,
+//! restarted per policy, stopped cleanly — then the log read back into the same summary and
+//! metrics as `hexa sim`.
+
+use crate::procs::Proc;
+use anyhow::{Context, bail};
+use hexa_bus::{Bus, BusConfig, IceoryxSettings, TransportKind, topics};
+use hexa_scenario::Scenario;
+use hexa_service::{Clock, StopFlag};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// `hexa run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Clock: realtime (wall clock × --speed) or lockstep (deterministic, as fast as it goes).
+    #[arg(long, value_enum, default_value_t = Clock::Realtime)]
+    pub clock: Clock,
+    /// Real-time speed-up factor.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Output folder for the log (default: a new folder under runs/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write the metrics as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// No progress line.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Extra random obstacles (stress), passed to obstacle-gen.
+    #[arg(long, default_value_t = 0)]
+    pub random_obstacles: usize,
+}
+
+/// How often a service may be restarted after a failure.
+fn restart_budget(service: &str) -> u32 {
+    match service {
+        // The plant is the vehicle: its end is the run's end.
+        "plant-sim" => 0,
+        _ => 3,
+    }
+}
+
+struct Service {
+    name: &'static str,
+    args: Vec<String>,
+    proc: Option<Proc>,
+    restarts: u32,
+    failed: bool,
+}
+
+impl Service {
+    fn start(&mut self) -> anyhow::Result<()> {
+        // Each service is its own process: this executable's subcommand of the same name (the
+        // stand-alone binaries run the same code).
+        let mut args = vec![self.name.to_string()];
+        args.extend(self.args.iter().cloned());
+        let mut p = Proc::spawn(self.name, &args)?;
+        p.wait_line("ready", Duration::from_secs(30))?;
+        self.proc = Some(p);
+        Ok(())
+    }
+}
+
+/// Runs `hexa run`.
+pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    hexa_bus::quiet_iceoryx_logs();
+    let scenario = Scenario::load(&a.scenario)?;
+    if !(a.speed.is_finite() && a.speed > 0.0) {
+        bail!("--speed must be a positive number");
+    }
+    let stop = StopFlag::install()?;
+    let out = match &a.out {
+        Some(d) => d.clone(),
+        None => PathBuf::from("runs").join(format!(
+            "{}-{}",
+            scenario.spec.name,
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)?
+                .as_secs()
+        )),
+    };
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let log = out.join("log.mcap");
+    let domain = format!("run{}", std::process::id());
+    let scen = a.scenario.display().to_string();
+    let common = |extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = [
+            "--scenario",
+            &scen,
+            "--clock",
+            clock_name(a.clock),
+            "--speed",
+            &a.speed.to_string(),
+            "--domain",
+            &domain,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let log_s = log.display().to_string();
+    let random = a.random_obstacles.to_string();
+    let mut services = [
+        Service {
+            name: "logger",
+            args: vec!["--out".into(), log_s, "--domain".into(), domain.clone()],
+            proc: None,
+            restarts: 0,
+            failed: false,
+        },
+        Service {
+            name: "controller",
+            args: common(&[]),
+            proc: None,
+            restarts: 0,
+            failed: false,
+        },
+        Service {
+            name: "obstacle-gen",
+            args: common(&["--random", &random]),
+            proc: None,
+            restarts: 0,
+            failed: false,
+        },
+        Service {
+            name: "plant-sim",
+            args: common(&[]),
+            proc: None,
+            restarts: 0,
+            failed: false,
+        },
+    ];
+    eprintln!(
+        "hexa run: {} ({:?} clock, speed {}), log {}",
+        scenario.spec.name,
+        a.clock,
+        a.speed,
+        log.display()
+    );
+    for s in services.iter_mut() {
+        s.start().with_context(|| format!("starting {}", s.name))?;
+    }
+    // Watch the telemetry for progress.
+    let bus = Bus::open(
+        &BusConfig {
+            transport: TransportKind::Iceoryx2,
+            iceoryx2: IceoryxSettings {
+                domain: domain.clone(),
+            },
+            ..BusConfig::default()
+        },
+        "launcher",
+    )?;
+    let mut tel = bus.subscriber(topics::TELEMETRY)?;
+    let duration = scenario.spec.run.duration_s;
+    let mut last_print = Instant::now();
+    let mut interrupted = false;
+    loop {
+        if stop.is_set() {
+            interrupted = true;
+            break;
+        }
+        let _ = tel.recv_timeout(Duration::from_millis(50))?;
+        let _ = tel.drain()?;
+        if !a.quiet && last_print.elapsed() >= Duration::from_millis(500) {
+            if let Some((t, _)) = tel.latest() {
+                let mode = hexa_msgs::CommandMode::from_code(t.mode)
+                    .map_or("?".into(), |m| format!("{m:?}"));
+                eprint!(
+                    "\r  t = {:6.1} / {duration:.0} s   solve {:6.2} ms   mode {mode:<9}",
+                    t.stamp_s,
+                    t.solve_time_s * 1e3
+                );
+                let _ = std::io::stderr().flush();
+            }
+            last_print = Instant::now();
+        }
+        // Supervise.
+        let mut plant_done = false;
+        for s in services.iter_mut() {
+            let Some(p) = s.proc.as_mut() else { continue };
+            if let Some(status) = p.try_wait()? {
+                s.proc = None;
+                if s.name == "plant-sim" {
+                    plant_done = true;
+                    s.failed = !status.success();
+                } else if !status.success() && s.restarts < restart_budget(s.name) {
+                    eprintln!("\nhexa run: {} exited ({status}); restarting", s.name);
+                    s.restarts += 1;
+                    s.start()?;
+                } else {
+                    eprintln!("\nhexa run: {} exited ({status})", s.name);
+                    s.failed = !status.success();
+                }
+            }
+        }
+        if plant_done {
+            break;
+        }
+    }
+    if !a.quiet {
+        eprintln!();
+    }
+    // Stop the others, the logger last so it records everything.
+    for name in ["plant-sim", "controller", "obstacle-gen", "logger"] {
+        if let Some(s) = services.iter_mut().find(|s| s.name == name)
+            && let Some(p) = s.proc.take()
+        {
+            let status = p.terminate()?;
+            s.failed |= !status.success();
+        }
+    }
+    drop(tel);
+    drop(bus);
+    let failed: Vec<&str> = services
+        .iter()
+        .filter(|s| s.failed)
+        .map(|s| s.name)
+        .collect();
+    let metrics = metrics_from_log(&scenario, &log)?;
+    println!("{}", metrics.summary());
+    println!("log: {}", log.display());
+    if let Some(path) = &a.json {
+        std::fs::write(path, serde_json::to_string_pretty(&metrics)? + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if interrupted {
+        eprintln!("hexa run: interrupted");
+        return Ok(ExitCode::FAILURE);
+    }
+    if !failed.is_empty() {
+        eprintln!("hexa run: failed services: {}", failed.join(", "));
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn clock_name(c: Clock) -> &'static str {
+    match c {
+        Clock::Realtime => "realtime",
+        Clock::Lockstep => "lockstep",
+    }
+}
+
+/// The metrics of a logged run, computed as `hexa sim` computes them: on the true states, with
+/// the obstacles' true positions from the scenario, and the controller's telemetry.
+pub fn metrics_from_log(scenario: &Scenario, log: &Path) -> anyhow::Result<hexa_sim::Metrics> {
+    let log = hexa_log::read_log(log)?;
+    let spec = &scenario.spec;
+    let mut acc = hexa_sim::MetricsAccumulator::new(
+        spec.run.metrics_from_s,
+        spec.controller.nmpc.safety_radius_m,
+    );
+    let mut obstacles = Vec::new();
+    for s in &log.true_state {
+        hexa_sim::obstacles_at(scenario, s.stamp_s, &mut obstacles);
+        let r = spec.reference.pose_at(s.stamp_s);
+        acc.add_state(
+            s.stamp_s,
+            nalgebra::Vector3::new(s.x[0], s.x[1], s.x[2]),
+            nalgebra::Vector3::new(r[0], r[1], r[2]),
+            &obstacles,
+        );
+    }
+    for t in &log.telemetry {
+        match hexa_service::convert::from_telemetry(t) {
+            Some(tel) => acc.add_tick(&tel),
+            None => acc.add_rejected_state(),
+        }
+    }
+    Ok(acc.finish(&spec.name))
+}

@@ -1,0 +1,222 @@
+//! The plant simulator service: integrates the scenario's plant model (RK4 at the plant
+//! substep) from the commands it receives, with the scenario's wind; publishes the measured
+//! state (with the scenario's noise) each control period on `state` and the true state each
+//! substep on `true_state`.
+//!
+//! **Watchdog**: without a valid command (finite, known mode) for `--command-timeout-s`
+//! (default 0.3 s of simulated time) it commands zero velocity — failsafe hover — and says so
+//! in its health message; tracking resumes as soon as fresh commands return. A non-finite
+//! command is counted and ignored: NaN never reaches the integrator.
+//!
+//! **Clocks**: `lockstep` publishes state k and waits for the command answering it before
+//! integrating the period (a missing answer after `--lockstep-wait-s` wall seconds counts as
+//! a timeout: hover); `realtime` paces substeps on the wall clock (× `--speed`) and applies the
+//! newest command.
+
+#![warn(missing_docs)]
+
+use hexa_bus::{Bus, topics};
+use hexa_model::Input;
+use hexa_msgs::{HealthState, ServiceKind, StateSource, VehicleState, VelocityCommand};
+use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag};
+use hexa_sim::{PlantRunner, TrueSample};
+use std::time::{Duration, Instant};
+
+/// plant-sim — the simulated hexacopter.
+#[derive(Debug, clap::Parser)]
+#[command(name = "plant-sim", version, about)]
+pub struct Args {
+    /// Common service flags.
+    #[command(flatten)]
+    pub common: ServiceArgs,
+    /// Failsafe hover after this long without a valid command \[s, simulated time\].
+    #[arg(long, default_value_t = 0.3)]
+    pub command_timeout_s: f64,
+    /// Lockstep: wall seconds to wait for the command of a tick before treating it as missing.
+    #[arg(long, default_value_t = 10.0)]
+    pub lockstep_wait_s: f64,
+    /// Seconds to stay after the last message so subscribers can drain.
+    #[arg(long, default_value_t = 1.0)]
+    pub linger_s: f64,
+}
+
+/// What the watchdog decided.
+struct Watchdog {
+    timeout_s: f64,
+    last_valid_s: f64,
+    command: Input,
+    rejected: u64,
+    /// Control-loop latency samples: state publication → command received \[ms\].
+    latency_ms: Vec<f64>,
+}
+
+impl Watchdog {
+    fn new(timeout_s: f64) -> Self {
+        Self {
+            timeout_s,
+            last_valid_s: 0.0,
+            command: Input::zeros(),
+            rejected: 0,
+            latency_ms: Vec::new(),
+        }
+    }
+
+    /// Takes a command if it is valid.
+    fn offer(&mut self, c: &VelocityCommand, now_s: f64) {
+        if c.is_finite() && c.mode().is_ok() {
+            if c.state_wall_ns > 0 {
+                let now = hexa_msgs::wall_ns();
+                self.latency_ms
+                    .push(now.saturating_sub(c.state_wall_ns) as f64 * 1e-6);
+            }
+            self.command = Input::from(c.u);
+            self.last_valid_s = now_s;
+        } else {
+            self.rejected += 1;
+        }
+    }
+
+    /// The command to apply now, and whether the failsafe is active.
+    fn apply(&self, now_s: f64) -> (Input, bool) {
+        if now_s - self.last_valid_s > self.timeout_s + 1e-9 {
+            (Input::zeros(), true)
+        } else {
+            (self.command, false)
+        }
+    }
+}
+
+/// Runs the plant until the scenario's end (or SIGINT/SIGTERM).
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    hexa_bus::quiet_iceoryx_logs();
+    args.common.validate()?;
+    let stop = StopFlag::install()?;
+    let scenario = args.common.load_scenario()?;
+    let bus = Bus::open(&args.common.bus_config()?, "plant-sim")?;
+    let mut state_pub = bus.publisher(topics::STATE)?;
+    let mut true_pub = bus.publisher(topics::TRUE_STATE)?;
+    let mut commands = bus.subscriber(topics::COMMAND)?;
+    let mut heartbeat = Heartbeat::new(&bus, ServiceKind::PlantSim)?;
+    let mut plant = PlantRunner::new(&scenario)?;
+    let period = scenario.spec.run.period_s;
+    let h = scenario.spec.run.plant_substep_s;
+    let substeps = plant.substeps_per_period();
+    let ticks = scenario.ticks();
+    let mut watchdog = Watchdog::new(args.command_timeout_s);
+    let mut true_seq = 0u64;
+    let mut publish_true = |s: TrueSample, p: &mut hexa_bus::Publisher<VehicleState>| {
+        let m = VehicleState::new(s.t_s, true_seq, s.x.into(), StateSource::True);
+        true_seq += 1;
+        p.publish(&m)
+    };
+    println!(
+        "ready: plant-sim, {ticks} ticks of {period} s, clock {:?}",
+        args.common.clock
+    );
+    let started = Instant::now();
+    for k in 0..ticks {
+        if stop.is_set() {
+            break;
+        }
+        let t = k as f64 * period;
+        let measured = plant.measure();
+        let state = VehicleState::new(t, k as u64, measured.into(), StateSource::Measured);
+        state_pub.publish(&state)?;
+        match args.common.clock {
+            Clock::Lockstep => {
+                let deadline = Instant::now() + Duration::from_secs_f64(args.lockstep_wait_s);
+                loop {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    match commands.recv_timeout(left.min(Duration::from_millis(200)))? {
+                        Some(c) if c.state_seq == k as u64 => {
+                            watchdog.offer(&c, t);
+                            break;
+                        }
+                        Some(_) => {} // an answer to an older state
+                        None if Instant::now() >= deadline || stop.is_set() => break,
+                        None => {}
+                    }
+                }
+                let (u, failsafe) = watchdog.apply(t);
+                let mut err = Ok(());
+                plant.advance_period(&u, |s| {
+                    if err.is_ok() {
+                        err = publish_true(s, &mut true_pub);
+                    }
+                });
+                err?;
+                let st = if failsafe {
+                    HealthState::Failsafe
+                } else {
+                    HealthState::Ok
+                };
+                heartbeat.beat(t, st, &[commands.stats()], state_pub.published())?;
+            }
+            Clock::Realtime => {
+                for i in 0..substeps {
+                    let now_s = t + i as f64 * h;
+                    let end_s = now_s + h;
+                    let due = started + Duration::from_secs_f64(end_s / args.common.speed);
+                    // Receive until the substep has passed; a command takes effect from its
+                    // arrival (the substep is integrated in two pieces), as on a vehicle.
+                    let before = watchdog.apply(now_s).0;
+                    let mut switch = 1.0;
+                    while let Some(wait) = due.checked_duration_since(Instant::now()) {
+                        match commands.recv_timeout(wait)? {
+                            Some(c) => {
+                                let arrived_s = started.elapsed().as_secs_f64() * args.common.speed;
+                                if switch >= 1.0 {
+                                    switch = ((arrived_s - now_s) / h).clamp(0.0, 1.0);
+                                }
+                                watchdog.offer(&c, arrived_s.clamp(now_s, end_s));
+                            }
+                            None => break,
+                        }
+                    }
+                    while let Some(c) = commands.try_recv()? {
+                        watchdog.offer(&c, end_s);
+                    }
+                    let (after, failsafe) = watchdog.apply(end_s);
+                    let mut err = Ok(());
+                    plant.advance_switching(&before, &after, switch, |s| {
+                        if err.is_ok() {
+                            err = publish_true(s, &mut true_pub);
+                        }
+                    });
+                    err?;
+                    let st = if failsafe {
+                        HealthState::Failsafe
+                    } else {
+                        HealthState::Ok
+                    };
+                    heartbeat.beat(end_s, st, &[commands.stats()], state_pub.published())?;
+                }
+            }
+        }
+    }
+    let last = plant.true_sample();
+    publish_true(last, &mut true_pub)?;
+    heartbeat.beat(
+        last.t_s,
+        HealthState::Stopping,
+        &[commands.stats()],
+        state_pub.published(),
+    )?;
+    eprintln!(
+        "plant-sim: done at t = {:.2} s; commands received {}, rejected {}, gaps {}",
+        last.t_s,
+        commands.stats().received,
+        watchdog.rejected,
+        commands.stats().gaps
+    );
+    let lat = hexa_sim::SolveTimes::from_samples(&mut watchdog.latency_ms);
+    eprintln!(
+        "plant-sim: control-loop latency (state published → command received, solve included): p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
+        lat.p50, lat.p99, lat.max
+    );
+    let linger = Instant::now() + Duration::from_secs_f64(args.linger_s.max(0.0));
+    while Instant::now() < linger && !stop.is_set() {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
+}

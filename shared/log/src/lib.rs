@@ -1,0 +1,21 @@
+//! The log: an MCAP file with one channel per topic (`/hexa/<vehicle>/<topic>`), each message
+//! JSON-encoded with a JSON schema, so Foxglove and the `mcap` CLI open it as it is.
+//!
+//! Contract: [`Recorder`] finishes a chunk and flushes it to the file at least every
+//! `flush_every` (one second by default), so a killed recorder loses at most that much;
+//! [`read_log`] reads every whole message of a file, including one whose writer was killed
+//! (no summary section), and reports whether the file was complete.
+
+#![warn(missing_docs)]
+
+mod read;
+mod schema;
+mod write;
+
+pub use read::{Log, LogError, read_log};
+pub use write::{Recorder, RecorderError};
+
+/// The MCAP topic of a hexa topic.
+pub fn channel_topic(vehicle: &str, topic: &str) -> String {
+    format!("/hexa/{vehicle}/{topic}")
+}

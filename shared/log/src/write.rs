@@ -1,0 +1,150 @@
+//! Writing the log.
+
+use crate::schema;
+use hexa_msgs::Message;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Why the log could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    /// The file could not be created.
+    #[error("cannot create log {path}: {source}")]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// MCAP writing failed (disk full, closed file).
+    #[error("writing log {path}: {message}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The writer's message.
+        message: String,
+    },
+}
+
+/// An MCAP recorder.
+pub struct Recorder {
+    writer: mcap::Writer<BufWriter<File>>,
+    path: PathBuf,
+    channels: HashMap<String, u16>,
+    sequence: HashMap<u16, u32>,
+    counts: BTreeMap<String, u64>,
+    last_flush: Instant,
+    flush_every: Duration,
+    dirty: bool,
+}
+
+impl Recorder {
+    /// Creates `path` (overwriting it).
+    pub fn create(path: &Path, flush_every: Duration) -> Result<Self, RecorderError> {
+        let file = File::create(path).map_err(|source| RecorderError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let writer = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            // Chunks are closed by the flush timer; this is only an upper bound.
+            .chunk_size(Some(4 << 20))
+            .create(BufWriter::new(file))
+            .map_err(|e| RecorderError::Write {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        Ok(Self {
+            writer,
+            path: path.to_path_buf(),
+            channels: HashMap::new(),
+            sequence: HashMap::new(),
+            counts: BTreeMap::new(),
+            last_flush: Instant::now(),
+            flush_every,
+            dirty: false,
+        })
+    }
+
+    fn err(&self, e: mcap::McapError) -> RecorderError {
+        RecorderError::Write {
+            path: self.path.clone(),
+            message: e.to_string(),
+        }
+    }
+
+    /// Records `msg` on `topic` (an MCAP topic such as `/hexa/hexa1/state`), logged at
+    /// `log_time_ns` (the recorder's clock) and published at the message's own stamp.
+    pub fn record<T: Message>(
+        &mut self,
+        topic: &str,
+        msg: &T,
+        log_time_ns: u64,
+    ) -> Result<(), RecorderError> {
+        let channel = match self.channels.get(topic) {
+            Some(&c) => c,
+            None => {
+                let (name, schema) = schema::for_message(T::NAME);
+                let schema_id = self
+                    .writer
+                    .add_schema(&name, "jsonschema", schema.to_string().as_bytes())
+                    .map_err(|e| self.err(e))?;
+                let c = self
+                    .writer
+                    .add_channel(schema_id, topic, "json", &BTreeMap::new())
+                    .map_err(|e| self.err(e))?;
+                self.channels.insert(topic.to_string(), c);
+                c
+            }
+        };
+        let data = serde_json::to_vec(msg).map_err(|e| RecorderError::Write {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })?;
+        let seq = self.sequence.entry(channel).or_insert(0);
+        *seq = seq.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: *seq,
+            log_time: log_time_ns,
+            publish_time: msg.wall_ns(),
+        };
+        self.writer
+            .write_to_known_channel(&header, &data)
+            .map_err(|e| self.err(e))?;
+        *self.counts.entry(topic.to_string()).or_insert(0) += 1;
+        self.dirty = true;
+        self.flush_if_due()
+    }
+
+    /// Flushes when `flush_every` has passed since the last flush.
+    pub fn flush_if_due(&mut self) -> Result<(), RecorderError> {
+        if self.dirty && self.last_flush.elapsed() >= self.flush_every {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the current chunk and writes it to the file.
+    pub fn flush(&mut self) -> Result<(), RecorderError> {
+        self.writer.flush().map_err(|e| self.err(e))?;
+        self.last_flush = Instant::now();
+        self.dirty = false;
+        Ok(())
+    }
+
+    /// Messages recorded per topic.
+    pub fn counts(&self) -> &BTreeMap<String, u64> {
+        &self.counts
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(mut self) -> Result<BTreeMap<String, u64>, RecorderError> {
+        self.writer.finish().map_err(|e| self.err(e))?;
+        Ok(std::mem::take(&mut self.counts))
+    }
+}

@@ -1,0 +1,88 @@
+//! Common flags and the service configuration file.
+//!
+//! ```toml
+//! # deploy/services/default.toml — every key optional; flags override.
+//! [bus]
+//! vehicle = "hexa1"
+//! transport = "iceoryx2"
+//! [bus.iceoryx2]
+//! domain = "hexa"
+//! [bus.zenoh]
+//! mode = "peer"
+//! connect = ["tcp/ground:7447"]
+//! ```
+
+use anyhow::Context;
+use hexa_bus::{BusConfig, TransportArgs};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// How a run keeps time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Clock {
+    /// Wall clock (scaled by `--speed`).
+    #[default]
+    Realtime,
+    /// The plant steps only when the command for the current tick has arrived; results are
+    /// deterministic and independent of the machine's speed.
+    Lockstep,
+}
+
+/// The service configuration file.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServiceConfig {
+    /// The bus.
+    pub bus: BusConfig,
+}
+
+/// Flags every service takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServiceArgs {
+    /// Scenario file (TOML): what is flown, with which models and settings.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: PathBuf,
+    /// Clock: realtime (wall clock × --speed) or lockstep (deterministic).
+    #[arg(long, value_enum, default_value_t = Clock::Realtime)]
+    pub clock: Clock,
+    /// Real-time speed-up factor (realtime clock only).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Service configuration file (TOML with a [bus] table); flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Transport.
+    #[command(flatten)]
+    pub transport: TransportArgs,
+}
+
+impl ServiceArgs {
+    /// The bus configuration: the file's `[bus]` table (if any) with the flags applied.
+    pub fn bus_config(&self) -> anyhow::Result<BusConfig> {
+        let base = match &self.config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                let cfg: ServiceConfig = toml::from_str(&text)
+                    .with_context(|| format!("service config {}", path.display()))?;
+                cfg.bus
+            }
+            None => BusConfig::default(),
+        };
+        Ok(self.transport.apply(base)?)
+    }
+
+    /// The scenario.
+    pub fn load_scenario(&self) -> anyhow::Result<hexa_scenario::Scenario> {
+        Ok(hexa_scenario::Scenario::load(&self.scenario)?)
+    }
+
+    /// Checks the flags' domains.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if !(self.speed.is_finite() && self.speed > 0.0 && self.speed <= 1000.0) {
+            anyhow::bail!("--speed must be in (0, 1000], got {}", self.speed);
+        }
+        Ok(())
+    }
+}

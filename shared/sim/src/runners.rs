@@ -1,0 +1,127 @@
+//! The two halves of the loop, shared by the in-process simulation and the services so both
+//! compute exactly the same numbers: the plant with its measurement noise, and the controller
+//! with its reference.
+
+use crate::SimError;
+use crate::plant::{Plant, TrueSample};
+use crate::random::{MeasurementNoise, Wind};
+use hexa_model::{Input, State};
+use hexa_nmpc::{Deadline, Nmpc, ObstacleEstimate, Pose, TickError, TickInput, TickResult};
+use hexa_scenario::Scenario;
+
+/// The simulated vehicle and its sensor.
+pub struct PlantRunner {
+    plant: Plant,
+    noise: MeasurementNoise,
+    substeps: usize,
+}
+
+impl PlantRunner {
+    /// The scenario's plant at its initial state, with its wind and noise streams.
+    pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
+        let spec = &scenario.spec;
+        Ok(Self {
+            plant: Plant::new(
+                scenario.plant_model.clone(),
+                spec.run.plant_substep_s,
+                Wind::new(spec.wind, spec.run.seed),
+                scenario.initial_state(),
+            )
+            .ok_or(SimError::Plant)?,
+            noise: MeasurementNoise::new(spec.noise, spec.run.seed),
+            substeps: scenario.substeps_per_period(),
+        })
+    }
+
+    /// What the sensor reports now (true state plus the next noise draw).
+    pub fn measure(&mut self) -> State {
+        self.noise.measure(self.plant.state())
+    }
+
+    /// The true state now.
+    pub fn true_sample(&self) -> TrueSample {
+        TrueSample {
+            t_s: self.plant.time_s(),
+            x: *self.plant.state(),
+        }
+    }
+
+    /// Integrates one control period holding `command`; `record` sees each substep's start.
+    pub fn advance_period(&mut self, command: &Input, record: impl FnMut(TrueSample)) {
+        self.plant.advance(command, self.substeps, record);
+    }
+
+    /// Integrates `n` substeps holding `command` (real-time loops step substep by substep).
+    pub fn advance_substeps(&mut self, command: &Input, n: usize, record: impl FnMut(TrueSample)) {
+        self.plant.advance(command, n, record);
+    }
+
+    /// Integrates one substep switching from `before` to `after` at fraction `switch`.
+    pub fn advance_switching(
+        &mut self,
+        before: &Input,
+        after: &Input,
+        switch: f64,
+        record: impl FnMut(TrueSample),
+    ) {
+        self.plant.advance_switching(before, after, switch, record);
+    }
+
+    /// The plant substep \[s\].
+    pub fn substep_s(&self) -> f64 {
+        self.plant.substep_s()
+    }
+
+    /// Substeps per control period.
+    pub fn substeps_per_period(&self) -> usize {
+        self.substeps
+    }
+}
+
+/// The NMPC with the scenario's reference.
+pub struct ControllerRunner {
+    nmpc: Nmpc,
+    scenario: Scenario,
+    reference: Vec<Pose>,
+}
+
+impl ControllerRunner {
+    /// The scenario's controller.
+    pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
+        let settings = scenario.spec.controller.nmpc.clone();
+        Ok(Self {
+            nmpc: Nmpc::new(scenario.controller_model.clone(), settings)?,
+            scenario: scenario.clone(),
+            reference: Vec::new(),
+        })
+    }
+
+    /// One tick at time `t` on the measured state, with the obstacles as known.
+    pub fn tick(
+        &mut self,
+        t: f64,
+        measured: State,
+        last_command: Input,
+        obstacles: &[ObstacleEstimate],
+        deadline: Deadline,
+    ) -> Result<TickResult, TickError> {
+        let s = self.nmpc.settings();
+        let (n, ts) = (s.horizon, s.sample_time_s);
+        crate::reference_window(&self.scenario, t, ts, n, &mut self.reference);
+        self.nmpc.tick(
+            &TickInput {
+                time_s: t,
+                state: measured,
+                last_command,
+                reference: &self.reference,
+                obstacles,
+            },
+            deadline,
+        )
+    }
+
+    /// The NMPC (settings, plan).
+    pub fn nmpc(&self) -> &Nmpc {
+        &self.nmpc
+    }
+}
