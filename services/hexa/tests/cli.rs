@@ -140,11 +140,21 @@ fn bad_input_exits_non_zero_with_a_message_naming_the_file() {
 #[test]
 fn a_random_field_beyond_the_message_capacity_is_a_clear_error() {
     let out = hexa()
-        .args(["obstacle-gen", "--scenario", "deploy/scenarios/paper-sim.toml", "--random", "62", "--domain"])
+        .args([
+            "obstacle-gen",
+            "--scenario",
+            "deploy/scenarios/paper-sim.toml",
+            "--random",
+            "62",
+            "--domain",
+        ])
         .arg(format!("cap{}", std::process::id()))
         .output()
         .expect("runs");
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("65 obstacles") && err.contains("capacity of 64"), "{err}");
+    assert!(
+        err.contains("65 obstacles") && err.contains("capacity of 64"),
+        "{err}"
+    );
 }
