@@ -177,6 +177,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                         watchdog.offer(&c, end_s);
                     }
                     let (after, failsafe) = watchdog.apply(end_s);
+                    let (before, after, switch) = if plant.command_delay_s() > 0.0 {
+                        // With dead time, commands take effect at substep resolution.
+                        let u = plant.delayed(&after, now_s);
+                        (u, u, 1.0)
+                    } else {
+                        (before, after, switch)
+                    };
                     let mut err = Ok(());
                     plant.advance_switching(&before, &after, switch, |s| {
                         if err.is_ok() {

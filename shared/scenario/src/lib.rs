@@ -106,6 +106,10 @@ pub struct InitialSpec {
 pub struct PlantSpec {
     /// Model file, relative to the scenario.
     pub model: PathBuf,
+    /// Dead time between a command's issue and its effect \[s\] (communication and autopilot
+    /// latency); applied at plant-substep resolution.
+    #[serde(default)]
+    pub command_delay_s: f64,
 }
 
 /// `[controller]`: the NMPC's model and settings.
@@ -232,6 +236,10 @@ impl ScenarioFile {
             return Err(
                 "run.plant_substep_s: run.period_s must be a whole number of substeps".into(),
             );
+        }
+        let d = self.plant.command_delay_s;
+        if !(d.is_finite() && (0.0..=2.0).contains(&d)) {
+            return Err("plant.command_delay_s: must be in [0, 2] s".into());
         }
         if !r.metrics_from_s.is_finite() {
             return Err("run.metrics_from_s: must be finite".into());

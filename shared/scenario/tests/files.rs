@@ -116,6 +116,11 @@ fn bad_scenarios_name_file_and_field() {
             "nope.toml",
         ),
         ("backend = \"clarabel\"", "backend = \"ipopt\"", "ipopt"),
+        (
+            "command_delay_s = 0.0",
+            "command_delay_s = -0.1",
+            "plant.command_delay_s",
+        ),
     ];
     for (from, to, field) in cases {
         let msg = broken(from, to);

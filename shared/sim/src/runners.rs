@@ -14,6 +14,32 @@ pub struct PlantRunner {
     plant: Plant,
     noise: MeasurementNoise,
     substeps: usize,
+    delay: DelayLine,
+}
+
+/// Commands waiting out the dead time: `(time it takes effect, command)`.
+struct DelayLine {
+    delay_s: f64,
+    pending: std::collections::VecDeque<(f64, Input)>,
+    active: Input,
+}
+
+impl DelayLine {
+    fn push(&mut self, issued_s: f64, u: Input) {
+        self.pending.push_back((issued_s + self.delay_s, u));
+    }
+
+    /// The command in effect at `t`.
+    fn at(&mut self, t: f64) -> Input {
+        while let Some(&(due, u)) = self.pending.front() {
+            if due > t + 1e-9 {
+                break;
+            }
+            self.active = u;
+            self.pending.pop_front();
+        }
+        self.active
+    }
 }
 
 impl PlantRunner {
@@ -30,6 +56,11 @@ impl PlantRunner {
             .ok_or(SimError::Plant)?,
             noise: MeasurementNoise::new(spec.noise, spec.run.seed),
             substeps: scenario.substeps_per_period(),
+            delay: DelayLine {
+                delay_s: spec.plant.command_delay_s,
+                pending: std::collections::VecDeque::new(),
+                active: Input::zeros(),
+            },
         })
     }
 
@@ -46,9 +77,26 @@ impl PlantRunner {
         }
     }
 
-    /// Integrates one control period holding `command`; `record` sees each substep's start.
-    pub fn advance_period(&mut self, command: &Input, record: impl FnMut(TrueSample)) {
-        self.plant.advance(command, self.substeps, record);
+    /// Issues `command` now and integrates one control period; the command takes effect after
+    /// the scenario's dead time. `record` sees each substep's start.
+    pub fn advance_period(&mut self, command: &Input, mut record: impl FnMut(TrueSample)) {
+        self.delay.push(self.plant.time_s(), *command);
+        for _ in 0..self.substeps {
+            let u = self.delay.at(self.plant.time_s());
+            self.plant.advance(&u, 1, &mut record);
+        }
+    }
+
+    /// The scenario's command dead time \[s\].
+    pub fn command_delay_s(&self) -> f64 {
+        self.delay.delay_s
+    }
+
+    /// Issues `command` at `issued_s` (real time) into the dead-time line; returns the command
+    /// in effect at the plant's current time.
+    pub fn delayed(&mut self, command: &Input, issued_s: f64) -> Input {
+        self.delay.push(issued_s, *command);
+        self.delay.at(self.plant.time_s())
     }
 
     /// Integrates `n` substeps holding `command` (real-time loops step substep by substep).

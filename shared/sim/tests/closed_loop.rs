@@ -74,3 +74,36 @@ fn progress_is_reported_every_simulated_second() {
         "every substep and the final state"
     );
 }
+
+#[test]
+fn command_dead_time_delays_the_first_effect() {
+    let mut s = scenario("clear.toml");
+    s.spec.run.duration_s = 2.0;
+    s.spec.plant.command_delay_s = 0.3;
+    let r = run_lockstep(&s, |_| {}).expect("runs");
+    // From rest, with no wind, the velocities stay exactly zero until the first command acts.
+    for sample in &r.trajectory {
+        let moving = sample.x.iter().skip(4).any(|v| *v != 0.0);
+        if sample.t_s <= 0.3 + 1e-9 {
+            assert!(
+                !moving,
+                "moving at t = {} before the dead time ended",
+                sample.t_s
+            );
+        }
+    }
+    assert!(
+        r.trajectory.iter().any(|s| s.t_s > 0.35 && s.x[4] != 0.0),
+        "then it moves"
+    );
+    let none = {
+        let mut s0 = scenario("clear.toml");
+        s0.spec.run.duration_s = 2.0;
+        run_lockstep(&s0, |_| {}).expect("runs")
+    };
+    assert!(
+        none.trajectory
+            .iter()
+            .any(|s| s.t_s > 0.005 && s.t_s < 0.05 && s.x[4] != 0.0)
+    );
+}
