@@ -374,3 +374,95 @@ fn garbage_on_a_zenoh_key_is_counted_and_dropped_and_the_subscriber_keeps_going(
         "no panic, clean exit"
     );
 }
+
+#[test]
+fn burst_arrives_whole_through_our_zenoh_router() {
+    let ep = format!("tcp/127.0.0.1:{}", free_port().expect("port"));
+    let mut router = hexa("router", &["bus", "router", "--listen", &ep]);
+    router
+        .wait_line("ready", Duration::from_secs(10))
+        .expect("router ready");
+    let client = [
+        "--transport",
+        "zenoh",
+        "--zenoh-mode",
+        "client",
+        "--connect",
+        &ep,
+    ];
+    let mut args = vec!["bus", "echo", "state", "--quiet", "--count", "2000"];
+    args.extend(client);
+    let mut echo = hexa("echo", &args);
+    echo.wait_line("ready", Duration::from_secs(10))
+        .expect("echo ready");
+    let mut args = vec![
+        "bus", "burst", "--count", "2000", "--rate", "1000", "--settle", "1",
+    ];
+    args.extend(client);
+    let burst = hexa("burst", &args);
+    assert_complete(&summary(&mut echo, Duration::from_secs(60)), 2000);
+    assert!(burst.wait().expect("burst ends").success());
+    assert!(
+        router.terminate().expect("router stops").success(),
+        "the router exits 0 on SIGTERM"
+    );
+}
+
+#[test]
+fn nodes_lists_and_sweeps_a_domain() {
+    let domain = unique("nodes");
+    let mut echo = hexa(
+        "echo",
+        &[
+            "bus",
+            "echo",
+            "state",
+            "--quiet",
+            "--idle-timeout",
+            "30",
+            "--domain",
+            &domain,
+        ],
+    );
+    echo.wait_line("ready", Duration::from_secs(10))
+        .expect("echo ready");
+    let mut nodes = hexa("nodes", &["bus", "nodes", "--domain", &domain]);
+    let line = nodes
+        .wait_line("domain", Duration::from_secs(10))
+        .expect("nodes prints");
+    assert!(line.contains("1 alive"), "{line}");
+    echo.kill().expect("SIGKILL");
+    let mut nodes = hexa("nodes", &["bus", "nodes", "--domain", &domain]);
+    let line = nodes
+        .wait_line("domain", Duration::from_secs(10))
+        .expect("nodes prints");
+    assert!(line.contains("0 alive"), "{line}");
+}
+
+#[test]
+fn bench_transport_runs_every_path() {
+    let mut bench = hexa(
+        "bench",
+        &[
+            "bench-transport",
+            "--messages",
+            "300",
+            "--rate",
+            "1000",
+            "--payloads",
+            "state",
+        ],
+    );
+    let mut rows = 0;
+    while let Some(line) = bench.next_line(Duration::from_secs(60)) {
+        for path in ["iceoryx2", "zenoh-p2p", "zenoh-router", "bridged"] {
+            if line.starts_with(&format!("{path} ")) || line.starts_with(&format!("{path}-spin ")) {
+                assert!(!line.contains("failed"), "{line}");
+                assert!(line.contains(" 300 "), "every message delivered: {line}");
+                rows += 1;
+            }
+        }
+    }
+    assert_eq!(rows, 6, "one row per path");
+    assert!(bench.wait().expect("ends").success());
+}
