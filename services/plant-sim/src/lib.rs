@@ -86,6 +86,15 @@ impl Watchdog {
     }
 }
 
+/// The health the watchdog's decision implies.
+fn health_state(failsafe: bool) -> HealthState {
+    if failsafe {
+        HealthState::Failsafe
+    } else {
+        HealthState::Ok
+    }
+}
+
 /// Runs the plant until the scenario's end (or SIGINT/SIGTERM).
 pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
@@ -145,12 +154,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     }
                 });
                 err?;
-                let st = if failsafe {
-                    HealthState::Failsafe
-                } else {
-                    HealthState::Ok
-                };
-                heartbeat.beat(t, st, &[commands.stats()], state_pub.published())?;
+                heartbeat.beat(
+                    t,
+                    health_state(failsafe),
+                    &[commands.stats()],
+                    state_pub.published(),
+                )?;
             }
             Clock::Realtime => {
                 for i in 0..substeps {
@@ -191,12 +200,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                         }
                     });
                     err?;
-                    let st = if failsafe {
-                        HealthState::Failsafe
-                    } else {
-                        HealthState::Ok
-                    };
-                    heartbeat.beat(end_s, st, &[commands.stats()], state_pub.published())?;
+                    heartbeat.beat(
+                        end_s,
+                        health_state(failsafe),
+                        &[commands.stats()],
+                        state_pub.published(),
+                    )?;
                 }
             }
         }
