@@ -12,7 +12,7 @@
 
 use hexa_bus::{Bus, topics};
 use hexa_model::{Input, State};
-use hexa_msgs::{CommandMode, HealthState, ObstacleSet, ServiceKind, SolveOutcome};
+use hexa_msgs::{HealthState, ObstacleSet, ServiceKind};
 use hexa_nmpc::{Deadline, ObstacleEstimate};
 use hexa_service::convert::{self, TickMeta};
 use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag};
@@ -96,18 +96,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             hexa_msgs::wall_ns().saturating_sub(state.wall_ns) as f64 * 1e-9 * args.common.speed;
         let stale = !lockstep && age_s > args.max_state_age_s;
         if !state.is_finite() || stale {
-            let mut m = convert::telemetry(
-                &refused(),
-                &TickMeta {
-                    stamp_s: if t.is_finite() { t } else { 0.0 },
-                    seq: tel_seq,
-                    state_seq: state.seq,
-                    obstacle_age_s: 0.0,
-                    degraded: false,
-                },
-            );
-            m.outcome = SolveOutcome::StateRefused.code();
-            m.mode = CommandMode::Hover.code();
+            let m = convert::refused_telemetry(&TickMeta {
+                stamp_s: if t.is_finite() { t } else { 0.0 },
+                seq: tel_seq,
+                state_seq: state.seq,
+                obstacle_age_s: 0.0,
+                degraded: false,
+            });
             telemetry.publish(&m)?;
             tel_seq += 1;
             health = HealthState::Degraded;
@@ -179,24 +174,4 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
-}
-
-fn refused() -> hexa_nmpc::Telemetry {
-    hexa_nmpc::Telemetry {
-        outcome: hexa_nmpc::TickOutcome::SolverFailure,
-        mode: hexa_nmpc::CommandMode::Hover,
-        solve_time_s: 0.0,
-        sqp_iterations: 0,
-        qp_iterations: 0,
-        qp_failures: 0,
-        cost: 0.0,
-        max_slack: 0.0,
-        constraint_violation: 0.0,
-        min_predicted_clearance: f64::INFINITY,
-        primal_residual: 0.0,
-        dual_residual: 0.0,
-        min_step: 1.0,
-        obstacles_considered: 0,
-        obstacles_rejected: 0,
-    }
 }

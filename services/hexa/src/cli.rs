@@ -55,6 +55,13 @@ pub struct SimArgs {
     /// Write every control tick (time, command, outcome, solve time, iterations) as CSV.
     #[arg(long, value_name = "FILE")]
     pub ticks_csv: Option<PathBuf>,
+    /// Write the run's MCAP log (the logger service's topics and channels) to DIR/log.mcap,
+    /// and its report next to it.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// With --out: write the log only, no report.
+    #[arg(long)]
+    pub no_report: bool,
     /// Override the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,

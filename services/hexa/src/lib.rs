@@ -2,7 +2,8 @@
 //! parsed arguments, so tests drive them in-process.
 //!
 //! * `hexa run SCENARIO [--clock realtime|lockstep]` — the four services as processes;
-//! * `hexa sim SCENARIO [--json FILE]` — the closed loop in one process, lockstep clock;
+//! * `hexa sim SCENARIO [--json FILE] [--out DIR]` — the closed loop in one process, lockstep
+//!   clock, optionally logged to MCAP like a service run;
 //! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON;
 //! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
 //! * `hexa bench-transport` — one-way latency between processes per transport.
@@ -15,4 +16,5 @@ pub mod cli;
 pub mod procs;
 pub mod run_cmd;
 pub mod sim_cmd;
+pub mod sim_log;
 pub mod solve_cmd;

@@ -26,6 +26,12 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
         eprintln!();
     }
     println!("{}", result.metrics.summary());
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let log = dir.join("log.mcap");
+        crate::sim_log::write(&log, &scenario, &result)?;
+        println!("log: {}", log.display());
+    }
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&result.metrics)?;
         std::fs::write(path, text + "\n")

@@ -15,6 +15,14 @@ mod write;
 pub use read::{Log, LogError, read_log};
 pub use write::{Recorder, RecorderError};
 
+/// The metadata record holding the scenario a run flew: keys [`SCENARIO_PATH_KEY`] (the file
+/// it was loaded from) and [`SCENARIO_TOML_KEY`] (its text).
+pub const SCENARIO_METADATA: &str = "hexa.scenario";
+/// The scenario file's path in [`SCENARIO_METADATA`].
+pub const SCENARIO_PATH_KEY: &str = "path";
+/// The scenario file's TOML text in [`SCENARIO_METADATA`].
+pub const SCENARIO_TOML_KEY: &str = "toml";
+
 /// The MCAP topic of a hexa topic.
 pub fn channel_topic(vehicle: &str, topic: &str) -> String {
     format!("/hexa/{vehicle}/{topic}")

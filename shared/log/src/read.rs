@@ -42,6 +42,8 @@ pub struct Log {
     pub health: Vec<Health>,
     /// Messages per MCAP topic.
     pub counts: BTreeMap<String, u64>,
+    /// Metadata records by name (the last of each name wins).
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// Messages that did not parse (should be 0).
     pub unreadable: u64,
     /// False when the file ends without its summary (the writer was killed).
@@ -85,7 +87,37 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
         };
         log.unreadable += u64::from(!ok);
     }
+    log.metadata = read_metadata(&bytes);
     Ok(log)
+}
+
+impl Log {
+    /// The scenario text the run recorded, with the path it was loaded from.
+    pub fn scenario(&self) -> Option<(&str, &str)> {
+        let m = self.metadata.get(crate::SCENARIO_METADATA)?;
+        let text = m.get(crate::SCENARIO_TOML_KEY)?;
+        let path = m.get(crate::SCENARIO_PATH_KEY).map_or("", String::as_str);
+        Some((path, text))
+    }
+}
+
+/// Every whole metadata record, in file order, up to the first unreadable record.
+fn read_metadata(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
+    let mut out = BTreeMap::new();
+    let options = mcap::read::Options::IgnoreEndMagic.into();
+    let Ok(reader) = mcap::read::LinearReader::new_with_options(bytes, options) else {
+        return out;
+    };
+    for record in reader {
+        match record {
+            Ok(mcap::records::Record::Metadata(m)) => {
+                out.insert(m.name, m.metadata);
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    out
 }
 
 fn push<T: serde::de::DeserializeOwned>(v: &mut Vec<T>, data: &[u8]) -> bool {

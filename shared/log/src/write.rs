@@ -137,6 +137,26 @@ impl Recorder {
         Ok(())
     }
 
+    /// Writes a metadata record `name` with string `entries` (e.g. [`SCENARIO_METADATA`]: the
+    /// scenario the run flew, so a report needs nothing but the log). It closes the current
+    /// chunk, so write metadata before the messages or rarely.
+    ///
+    /// [`SCENARIO_METADATA`]: crate::SCENARIO_METADATA
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecorderError> {
+        let record = mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries,
+        };
+        self.writer
+            .write_metadata(&record)
+            .map_err(|e| self.err(e))?;
+        self.flush()
+    }
+
     /// Messages recorded per topic.
     pub fn counts(&self) -> &BTreeMap<String, u64> {
         &self.counts

@@ -1,0 +1,122 @@
+//! The MCAP log of a `hexa sim` run: the same topics, message types and channels the logger
+//! service records in `hexa run`, plus the scenario as metadata, so one report and one
+//! metrics function serve both kinds of run.
+//!
+//! Every time in the file is simulated time (log and publish times are `t · 10⁹` ns), so a
+//! seed gives the same file byte for byte.
+
+use anyhow::Context;
+use hexa_bus::topics;
+use hexa_log::{Recorder, channel_topic};
+use hexa_msgs::{ObstacleSet, StateSource, VehicleState};
+use hexa_scenario::Scenario;
+use hexa_service::convert;
+use hexa_sim::SimResult;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+fn sim_ns(t_s: f64) -> u64 {
+    (t_s * 1e9).round().max(0.0) as u64
+}
+
+/// Records the scenario (path and text) as the log's [`hexa_log::SCENARIO_METADATA`].
+pub fn write_scenario_metadata(rec: &mut Recorder, scenario_path: &Path) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(scenario_path)
+        .with_context(|| format!("reading {}", scenario_path.display()))?;
+    let entries = BTreeMap::from([
+        (
+            hexa_log::SCENARIO_PATH_KEY.to_string(),
+            scenario_path.display().to_string(),
+        ),
+        (hexa_log::SCENARIO_TOML_KEY.to_string(), text),
+    ]);
+    rec.write_metadata(hexa_log::SCENARIO_METADATA, entries)?;
+    Ok(())
+}
+
+/// Writes `result` of flying `scenario` to the MCAP file `path`.
+pub fn write(path: &Path, scenario: &Scenario, result: &SimResult) -> anyhow::Result<()> {
+    let vehicle = hexa_bus::BusConfig::default().vehicle;
+    let topic = |name: &str| channel_topic(vehicle.as_str(), name);
+    let (state_t, true_t) = (
+        topic(topics::STATE.name()),
+        topic(topics::TRUE_STATE.name()),
+    );
+    let (command_t, obstacles_t) = (
+        topic(topics::COMMAND.name()),
+        topic(topics::OBSTACLES.name()),
+    );
+    let telemetry_t = topic(topics::TELEMETRY.name());
+
+    // No timed flushes: the file is written in one go and finished.
+    let mut rec = Recorder::create(path, Duration::from_secs(3600))?;
+    write_scenario_metadata(&mut rec, &scenario.path)?;
+    let mut samples = result.trajectory.iter().peekable();
+    let mut true_seq = 0u64;
+    let mut record_true = |rec: &mut Recorder, s: &hexa_sim::TrueSample| {
+        let mut m = VehicleState::new(s.t_s, true_seq, s.x.into(), StateSource::True);
+        m.wall_ns = sim_ns(s.t_s);
+        true_seq += 1;
+        rec.record(&true_t, &m, m.wall_ns)
+    };
+    let mut estimates = Vec::new();
+    let mut obstacles = Vec::new();
+    for (k, tick) in result.ticks.iter().enumerate() {
+        while let Some(s) = samples.next_if(|s| s.t_s <= tick.t_s) {
+            record_true(&mut rec, s)?;
+        }
+        let ns = sim_ns(tick.t_s);
+        let seq = k as u64;
+        let mut state =
+            VehicleState::new(tick.t_s, seq, tick.measured.into(), StateSource::Measured);
+        state.wall_ns = ns;
+        rec.record(&state_t, &state, ns)?;
+
+        hexa_sim::obstacles_at(scenario, tick.t_s, &mut estimates);
+        obstacles.clear();
+        obstacles.extend(estimates.iter().map(convert::obstacle));
+        let mut set = ObstacleSet::from_slice(tick.t_s, seq, &obstacles)?;
+        set.wall_ns = ns;
+        rec.record(&obstacles_t, &set, ns)?;
+
+        let mode = tick
+            .telemetry
+            .map_or(hexa_nmpc::CommandMode::Hover, |t| t.mode);
+        let command = convert::command(
+            tick.command.into(),
+            convert::mode(mode),
+            seq,
+            tick.t_s,
+            seq,
+            ns,
+        );
+        let command = hexa_msgs::VelocityCommand {
+            wall_ns: ns,
+            ..command
+        };
+        rec.record(&command_t, &command, ns)?;
+
+        let meta = convert::TickMeta {
+            stamp_s: tick.t_s,
+            seq,
+            state_seq: seq,
+            obstacle_age_s: 0.0,
+            degraded: false,
+        };
+        let telemetry = match &tick.telemetry {
+            Some(t) => convert::telemetry(t, &meta),
+            None => convert::refused_telemetry(&meta),
+        };
+        let telemetry = hexa_msgs::ControllerTelemetry {
+            wall_ns: ns,
+            ..telemetry
+        };
+        rec.record(&telemetry_t, &telemetry, ns)?;
+    }
+    for s in samples {
+        record_true(&mut rec, s)?;
+    }
+    rec.finish()?;
+    Ok(())
+}
