@@ -1,0 +1,93 @@
+# Ground and air: two hosts on separate networks joined only through our Zenoh router
+# (`hexa bus router`, TLS with mutual authentication, an ACL by certificate identity).
+# Within a host the services share memory (iceoryx2); a bridge per host forwards the topics
+# that cross. The controller runs on the ground or onboard: choose with an env file —
+# same image, same binaries, only configuration differs:
+#
+#   deploy/certs.sh deploy/certs                               # test certificates (never commit)
+#   HEXA_CERTS=$PWD/deploy/certs HEXA_LOG_DIR=$PWD/runs/split \
+#     docker-compose -f deploy/compose.split.yaml --env-file deploy/split-ground.env up
+#   (or --env-file deploy/split-onboard.env)
+#
+# Logs: ground.mcap (the ground logger: everything that reaches the ground) and air.mcap (the
+# onboard flight recorder: what the vehicle saw, also during a link loss).
+# On two real machines, run the air services on the vehicle and the router and ground services
+# on the ground station, each side's bridge pointing at the router's address (README).
+
+x-service: &service
+  image: ${HEXA_IMAGE:-hexa:local}
+  build: { context: .., dockerfile: deploy/Dockerfile }
+  user: "10001:10001"
+  restart: "no"
+
+x-scenario: &scenario ${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}
+
+services:
+  router:
+    <<: *service
+    command: ["bus", "router", "--listen", "tls/0.0.0.0:7447",
+              "--zenoh-config", "/etc/hexa/zenoh/router.json5"]
+    volumes: ["${HEXA_CERTS:?HEXA_CERTS: the folder deploy/certs.sh wrote}/router:/etc/hexa/certs:ro"]
+    networks: [air, ground]
+
+  # ---- air: the vehicle -------------------------------------------------------------------
+  air-bridge:
+    <<: *service
+    command: ["bridge", "--node", "air-bridge",
+              "--config", "/etc/hexa/bridge/air-ctl-${HEXA_CONTROLLER:-ground}.toml"]
+    volumes: [air-shm:/dev/shm, air-iox:/tmp/iceoryx2, "${HEXA_CERTS}/air:/etc/hexa/certs:ro"]
+    networks: [air]
+    depends_on: [router]
+  air-logger:
+    <<: *service
+    command: ["logger", "--out", "/log/air.mcap", "--config", "/etc/hexa/services/default.toml"]
+    volumes: [air-shm:/dev/shm, air-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    network_mode: none
+  plant-sim:
+    <<: *service
+    command: ["plant-sim", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
+    volumes: [air-shm:/dev/shm, air-iox:/tmp/iceoryx2]
+    network_mode: none
+    depends_on: [air-bridge, air-logger, controller, ground-bridge]
+
+  # ---- the controller: on the host HEXA_CONTROLLER_HOST (ground or air) ---------------------
+  controller:
+    <<: *service
+    command: ["controller", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
+    volumes: ["${HEXA_CONTROLLER_HOST:-ground}-shm:/dev/shm", "${HEXA_CONTROLLER_HOST:-ground}-iox:/tmp/iceoryx2"]
+    network_mode: none
+
+  # ---- ground: the ground station ---------------------------------------------------------
+  ground-bridge:
+    <<: *service
+    command: ["bridge", "--node", "ground-bridge",
+              "--config", "/etc/hexa/bridge/ground-ctl-${HEXA_CONTROLLER:-ground}.toml"]
+    volumes: [ground-shm:/dev/shm, ground-iox:/tmp/iceoryx2, "${HEXA_CERTS}/ground:/etc/hexa/certs:ro"]
+    networks: [ground]
+    depends_on: [router]
+  obstacle-gen:
+    <<: *service
+    command: ["obstacle-gen", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
+    volumes: [ground-shm:/dev/shm, ground-iox:/tmp/iceoryx2]
+    network_mode: none
+  logger:
+    <<: *service
+    command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml"]
+    volumes: [ground-shm:/dev/shm, ground-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    network_mode: none
+
+networks:
+  air:
+    internal: true
+  ground:
+    internal: true
+
+volumes:
+  air-shm:
+    driver_opts: { type: tmpfs, device: tmpfs, o: "size=268435456,mode=1777" }
+  air-iox:
+    driver_opts: { type: tmpfs, device: tmpfs, o: "size=16777216,mode=1777" }
+  ground-shm:
+    driver_opts: { type: tmpfs, device: tmpfs, o: "size=268435456,mode=1777" }
+  ground-iox:
+    driver_opts: { type: tmpfs, device: tmpfs, o: "size=16777216,mode=1777" }
