@@ -39,6 +39,9 @@ pub enum Command {
     Bridge(hexa_bridge::Args),
     /// Measure one-way latency between processes over iceoryx2, Zenoh and the bridge.
     BenchTransport(crate::bench_transport::BenchArgs),
+    /// Identify the velocity dynamics (DMDc, Euler–Lagrange) from a log or CSV, validate on
+    /// held-out data, and write model files.
+    Sysid(crate::sysid_cmd::SysidArgs),
 }
 
 /// `hexa sim`.
@@ -98,6 +101,7 @@ pub fn main() -> ExitCode {
         Command::Controller(args) => hexa_controller::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Logger(args) => hexa_logger::run(&args).map(|()| ExitCode::SUCCESS),
         Command::BenchTransport(args) => crate::bench_transport::run(&args),
+        Command::Sysid(args) => crate::sysid_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -6,6 +6,7 @@
 //!   clock, optionally logged to MCAP like a service run;
 //! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON;
 //! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
+//! * `hexa sysid DATA --method dmdc|el|both` — identify models from a log or CSV, validate;
 //! * `hexa bench-transport` — one-way latency between processes per transport.
 
 #![warn(missing_docs)]
@@ -18,3 +19,4 @@ pub mod run_cmd;
 pub mod sim_cmd;
 pub mod sim_log;
 pub mod solve_cmd;
+pub mod sysid_cmd;

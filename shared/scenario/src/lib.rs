@@ -10,10 +10,13 @@
 #![warn(missing_docs)]
 
 mod disturbances;
+mod mismatch;
 mod obstacles;
 mod reference;
 
 pub use disturbances::{Noise, NoiseSpec, WindSpec};
+pub use hexa_sysid::{ExcitationSpec, SignalKind};
+pub use mismatch::MismatchSpec;
 pub use obstacles::{Axis, Motion, ObstacleSpec, random_field};
 pub use reference::{Reference, SineSum, SineTerm, Waypoint};
 
@@ -110,6 +113,21 @@ pub struct PlantSpec {
     /// latency); applied at plant-substep resolution.
     #[serde(default)]
     pub command_delay_s: f64,
+    /// Unmodelled dynamics (actuator lag, drag); none by default.
+    #[serde(default)]
+    pub mismatch: MismatchSpec,
+}
+
+/// `[controller] mode`: what computes the commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerMode {
+    /// The NMPC tracks the reference.
+    #[default]
+    Nmpc,
+    /// The `[excitation]` signal drives the plant (identification flights); the NMPC's input
+    /// bounds and rate limits still apply.
+    Excitation,
 }
 
 /// `[controller]`: the NMPC's model and settings.
@@ -118,6 +136,9 @@ pub struct PlantSpec {
 pub struct ControllerSpec {
     /// Model file, relative to the scenario.
     pub model: PathBuf,
+    /// What computes the commands (default `nmpc`).
+    #[serde(default)]
+    pub mode: ControllerMode,
     /// NMPC settings; absent keys take the paper's values.
     #[serde(default)]
     pub nmpc: NmpcSettings,
@@ -151,6 +172,9 @@ pub struct ScenarioFile {
     /// Obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
+    /// The excitation signal, for `controller.mode = "excitation"` (defaults when absent).
+    #[serde(default)]
+    pub excitation: Option<ExcitationSpec>,
 }
 
 /// A loaded, validated scenario with its models.
@@ -257,6 +281,17 @@ impl ScenarioFile {
             .nmpc
             .validate()
             .map_err(|e| format!("controller.nmpc.{}: {}", e.field, e.reason))?;
+        self.plant.mismatch.validate()?;
+        match (&self.controller.mode, &self.excitation) {
+            (ControllerMode::Nmpc, Some(_)) => {
+                return Err(
+                    "excitation: given, but controller.mode is \"nmpc\" (set it to \"excitation\")"
+                        .into(),
+                );
+            }
+            (_, Some(e)) => e.validate()?,
+            _ => {}
+        }
         self.noise.validate()?;
         self.wind.validate()?;
         self.reference.validate()?;

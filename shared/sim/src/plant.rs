@@ -1,8 +1,10 @@
 //! The simulated vehicle: the plant model integrated by RK4 at a fixed substep under a held
-//! command and the wind.
+//! command and the wind, optionally with unmodelled dynamics (`[plant.mismatch]`: a first-order
+//! actuator lag as extra states `u̇_a = (u − u_a)/τ` and quadratic drag `−c ∘ μ ∘ |μ|`).
 
 use crate::random::Wind;
-use hexa_model::{Input, Rk4, State, VehicleModel};
+use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
+use hexa_scenario::MismatchSpec;
 
 /// One true-state sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +23,9 @@ pub struct Plant {
     wind: Wind,
     state: State,
     substeps_done: u64,
+    mismatch: MismatchSpec,
+    /// The actuator's output `u_a` (the lag's state), when `mismatch.actuator_lag_s > 0`.
+    actuator: Input,
 }
 
 impl Plant {
@@ -32,7 +37,47 @@ impl Plant {
             wind,
             state: x0,
             substeps_done: 0,
+            mismatch: MismatchSpec::default(),
+            actuator: Input::zeros(),
         })
+    }
+
+    /// Adds unmodelled dynamics; the actuator lag starts at rest (zero output).
+    pub fn with_mismatch(mut self, mismatch: MismatchSpec) -> Self {
+        self.mismatch = mismatch;
+        self.actuator = Input::zeros();
+        self
+    }
+
+    /// One RK4 step of length `h` holding `u` and `d`, through the mismatch when there is one.
+    fn integrate(&mut self, u: &Input, d: &Disturbance, h: f64) {
+        if self.mismatch.is_none() {
+            if let Some(rk) = Rk4::new(h, 1) {
+                self.state = rk.step(&self.model, &self.state, u, d);
+            }
+            return;
+        }
+        let (tau, c) = (self.mismatch.actuator_lag_s, self.mismatch.quadratic_drag);
+        let f = |x: &State, ua: &Input| -> (State, Input) {
+            let applied = if tau > 0.0 { *ua } else { *u };
+            let mut dx = self.model.derivative(x, &applied, d);
+            for i in 0..4 {
+                dx[4 + i] -= c[i] * x[4 + i] * x[4 + i].abs();
+            }
+            let dua = if tau > 0.0 {
+                (u - ua) / tau
+            } else {
+                Input::zeros()
+            };
+            (dx, dua)
+        };
+        let (x, ua) = (self.state, self.actuator);
+        let (k1, l1) = f(&x, &ua);
+        let (k2, l2) = f(&(x + k1 * (0.5 * h)), &(ua + l1 * (0.5 * h)));
+        let (k3, l3) = f(&(x + k2 * (0.5 * h)), &(ua + l2 * (0.5 * h)));
+        let (k4, l4) = f(&(x + k3 * h), &(ua + l3 * h));
+        self.state = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        self.actuator = ua + (l1 + (l2 + l3) * 2.0 + l4) * (h / 6.0);
     }
 
     /// The true state.
@@ -76,9 +121,9 @@ impl Plant {
         });
         let d = self.wind.disturbance(self.state[3]);
         for (u, dt) in [(before, f * h), (after, (1.0 - f) * h)] {
-            // Rk4::new refuses a zero-length piece (the command arrived at a boundary).
-            if let Some(rk) = Rk4::new(dt, 1) {
-                self.state = rk.step(&self.model, &self.state, &u, &d);
+            // A zero-length piece (the command arrived at a boundary) is skipped.
+            if dt > 0.0 {
+                self.integrate(&u, &d, dt);
             }
         }
         self.wind.advance(h);
@@ -101,7 +146,7 @@ impl Plant {
                 x: self.state,
             });
             let d = self.wind.disturbance(self.state[3]);
-            self.state = self.rk.step(&self.model, &self.state, &u, &d);
+            self.integrate(&u, &d, h);
             self.wind.advance(h);
             self.substeps_done += 1;
         }

@@ -6,8 +6,12 @@ use crate::SimError;
 use crate::plant::{Plant, TrueSample};
 use crate::random::{MeasurementNoise, Wind};
 use hexa_model::{Input, State};
-use hexa_nmpc::{Deadline, Nmpc, ObstacleEstimate, Pose, TickError, TickInput, TickResult};
-use hexa_scenario::Scenario;
+use hexa_nmpc::{
+    CommandMode, Deadline, Nmpc, ObstacleEstimate, Pose, Telemetry, TickError, TickInput,
+    TickOutcome, TickResult,
+};
+use hexa_scenario::{ControllerMode, Scenario};
+use hexa_sysid::{Excitation, InputLimits};
 
 /// The simulated vehicle and its sensor.
 pub struct PlantRunner {
@@ -53,7 +57,8 @@ impl PlantRunner {
                 Wind::new(spec.wind, spec.run.seed),
                 scenario.initial_state(),
             )
-            .ok_or(SimError::Plant)?,
+            .ok_or(SimError::Plant)?
+            .with_mismatch(spec.plant.mismatch),
             noise: MeasurementNoise::new(spec.noise, spec.run.seed),
             substeps: scenario.substeps_per_period(),
             delay: DelayLine {
@@ -126,21 +131,59 @@ impl PlantRunner {
     }
 }
 
-/// The NMPC with the scenario's reference.
+/// The NMPC with the scenario's reference — or, for `controller.mode = "excitation"`, the
+/// excitation signal (within the NMPC's input bounds and rate limits) in its place.
 pub struct ControllerRunner {
     nmpc: Nmpc,
     scenario: Scenario,
     reference: Vec<Pose>,
+    excitation: Option<Excitation>,
+}
+
+/// The telemetry of an excitation tick: no solve, the command is the signal.
+fn excitation_telemetry() -> Telemetry {
+    Telemetry {
+        outcome: TickOutcome::Converged,
+        mode: CommandMode::Tracking,
+        solve_time_s: 0.0,
+        sqp_iterations: 0,
+        qp_iterations: 0,
+        qp_failures: 0,
+        cost: 0.0,
+        max_slack: 0.0,
+        constraint_violation: 0.0,
+        min_predicted_clearance: f64::INFINITY,
+        primal_residual: 0.0,
+        dual_residual: 0.0,
+        min_step: 1.0,
+        obstacles_considered: 0,
+        obstacles_rejected: 0,
+    }
 }
 
 impl ControllerRunner {
     /// The scenario's controller.
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
-        let settings = scenario.spec.controller.nmpc.clone();
+        let spec = &scenario.spec;
+        let settings = spec.controller.nmpc.clone();
+        let excitation = (spec.controller.mode == ControllerMode::Excitation).then(|| {
+            Excitation::new(
+                spec.excitation.unwrap_or_default(),
+                InputLimits {
+                    input_max: settings.input_max,
+                    rate_max: settings.input_rate_max,
+                    period_s: spec.run.period_s,
+                },
+                spec.initial.pose,
+                spec.run.duration_s,
+                spec.run.seed,
+            )
+        });
         Ok(Self {
             nmpc: Nmpc::new(scenario.controller_model.clone(), settings)?,
             scenario: scenario.clone(),
             reference: Vec::new(),
+            excitation,
         })
     }
 
@@ -153,6 +196,16 @@ impl ControllerRunner {
         obstacles: &[ObstacleEstimate],
         deadline: Deadline,
     ) -> Result<TickResult, TickError> {
+        if let Some(ex) = &self.excitation {
+            if measured.iter().any(|v| !v.is_finite()) {
+                return Err(TickError::NonFiniteState);
+            }
+            let x: [f64; 8] = measured.into();
+            return Ok(TickResult {
+                command: ex.command(t, &x, &last_command),
+                telemetry: excitation_telemetry(),
+            });
+        }
         let s = self.nmpc.settings();
         let (n, ts) = (s.horizon, s.sample_time_s);
         crate::reference_window(&self.scenario, t, ts, n, &mut self.reference);

@@ -1,0 +1,551 @@
+//! `hexa sysid`: identify the velocity dynamics from a flight log or CSV, validate on held-out
+//! data, write model files that `plant-sim`, `controller` and scenarios load as they are.
+
+use anyhow::{Context, bail};
+use hexa_model::{DmdcDynamics, Dynamics, Kinematics, ModelFile, VehicleModel};
+use hexa_sysid::{
+    Dataset, Derivative, DmdcFit, DmdcOptions, ElFit, ElOptions, Identifiability, RankSelection,
+    Validation, ZetaBound,
+};
+use nalgebra::Vector4;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Which model family to fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Dynamic mode decomposition with control: `μ̇ = A μ + B u`.
+    Dmdc,
+    /// Reduced Euler–Lagrange: `u = H(ζ) μ̇ + C(ζ, μ) μ`.
+    El,
+    /// Both, compared.
+    Both,
+}
+
+/// Where DMDc's acceleration comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DerivativeArg {
+    /// Exact: fit `μ_{k+1} = A_d μ_k + B_d u_k`, then `[A B]` from the matrix logarithm.
+    Zoh,
+    /// The paper's `λ/(s+λ)` filter on both sides; `μ̇ = λ(μ − Fμ)`.
+    Filter,
+}
+
+/// Which logged state to identify from (MCAP logs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SourceArg {
+    /// What the sensor reported (with noise): what a real flight gives.
+    Measured,
+    /// The simulator's exact state at the same instants (simulated logs only).
+    True,
+}
+
+/// `hexa sysid`.
+///
+/// DATA is an MCAP log (`hexa sim SCENARIO --out DIR` writes DIR/hexa.mcap; `hexa run` and the
+/// logger write the same topics): the `state` topic gives `μ` at each control tick and the
+/// `command` answering that state gives `u`. Or a CSV file with a header row naming the columns
+/// (any order, extra columns ignored, `#` comment lines): `t_s, mu_l, mu_m, mu_n, omega,
+/// mu_l_ref, mu_m_ref, mu_n_ref, omega_ref` — time [s], body velocities [m/s, rad/s] and the
+/// velocity references sent, uniformly sampled, each reference held until the next row.
+#[derive(Debug, clap::Args)]
+#[command(after_help = "Examples:\n  \
+    hexa sim deploy/scenarios/sysid-excite.toml --out runs/excite\n  \
+    hexa sim deploy/scenarios/sysid-validate.toml --out runs/validate\n  \
+    hexa sysid runs/excite/hexa.mcap --method both --validate runs/validate/hexa.mcap --compare --out runs/id.toml\n  \
+    hexa sysid flight.csv --method dmdc --rank energy:0.999 --out dmd.toml")]
+pub struct SysidArgs {
+    /// Identification data: an MCAP log or a CSV file (see above).
+    pub data: PathBuf,
+    /// Model family.
+    #[arg(long, value_enum, default_value_t = Method::Both)]
+    pub method: Method,
+    /// DMDc truncation of the SVD of Ω = [μ; u]: an integer r, `energy:F` (keep the fraction F
+    /// of Σσ²), `auto` (Gavish–Donoho optimal hard threshold, noise estimated from the data) or
+    /// `full`.
+    #[arg(long, default_value = "auto")]
+    pub rank: String,
+    /// DMDc acceleration: exact zero-order-hold fit, or the paper's λ/(s+λ) filtering.
+    #[arg(long, value_enum, default_value_t = DerivativeArg::Zoh)]
+    pub derivative: DerivativeArg,
+    /// λ of the λ/(s+λ) filter [1/s] (EL always; DMDc with --derivative filter).
+    #[arg(long, default_value_t = 1.0)]
+    pub lambda: f64,
+    /// EL geometric parameter a [m] (given, not fitted).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub a: f64,
+    /// EL geometric parameter b [m] (given, not fitted).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub b: f64,
+    /// EL bound `I:LO:HI` on ζ_I (either side may be empty); repeatable; any bound makes the fit
+    /// a QP solved by Clarabel.
+    #[arg(
+        long = "zeta-bound",
+        value_name = "I:LO:HI",
+        allow_hyphen_values = true
+    )]
+    pub zeta_bounds: Vec<String>,
+    /// Write the identified model (TOML, the deploy/models format). With `--method both`,
+    /// `-dmdc` and `-el` are inserted before the extension.
+    #[arg(long, value_name = "MODEL.toml")]
+    pub out: Option<PathBuf>,
+    /// Held-out data (MCAP or CSV) to validate on; without it the identification data is used
+    /// (in-sample, marked so).
+    #[arg(long, value_name = "DATA2")]
+    pub validate: Option<PathBuf>,
+    /// Print both families side by side (implies --method both).
+    #[arg(long)]
+    pub compare: bool,
+    /// A known model (TOML) to report the relative Frobenius error of the identified [A B] against.
+    #[arg(long, value_name = "MODEL.toml")]
+    pub truth: Option<PathBuf>,
+    /// Use only the samples with FROM ≤ t − t₀ < TO [s] of DATA, e.g. `0:70`.
+    #[arg(long, value_name = "FROM:TO")]
+    pub window: Option<String>,
+    /// Logged state to use (MCAP logs).
+    #[arg(long, value_enum, default_value_t = SourceArg::Measured)]
+    pub source: SourceArg,
+    /// Write the validation series (t, measured μ, each model's simulated μ) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub series_csv: Option<PathBuf>,
+    /// Fly this scenario (lockstep, as `hexa sim`) with its own controller model and with each
+    /// identified model in its place, and print the metrics side by side.
+    #[arg(long, value_name = "SCENARIO")]
+    pub fly: Option<PathBuf>,
+}
+
+/// Flies `scenario` with its own controller model, then with each of `models`.
+fn fly(path: &Path, models: &[(&str, VehicleModel)]) -> anyhow::Result<String> {
+    let base = hexa_scenario::Scenario::load(path)?;
+    let own = format!("own ({})", base.controller_model.name);
+    let mut runs: Vec<(String, hexa_sim::Metrics)> = Vec::new();
+    runs.push((own, hexa_sim::run_lockstep(&base, |_| {})?.metrics));
+    for (name, model) in models {
+        let mut sc = base.clone();
+        sc.controller_model = model.clone();
+        runs.push((
+            name.to_string(),
+            hexa_sim::run_lockstep(&sc, |_| {})?.metrics,
+        ));
+    }
+    let mut s = format!(
+        "closed loop: {} ({}), NMPC on each model\n  {:<22}{:>11}{:>11}{:>15}{:>11}{:>10}{:>10}{:>11}{:>11}\n",
+        base.spec.name,
+        path.display(),
+        "controller model",
+        "rmse [m]",
+        "vs own",
+        "max err [m]",
+        "clear [m]",
+        "viol.",
+        "fallback",
+        "p50 [ms]",
+        "p99 [ms]"
+    );
+    let rmse0 = runs[0].1.rmse_pos_m;
+    for (name, m) in &runs {
+        let _ = writeln!(
+            s,
+            "  {name:<22}{:>11.4}{:>10.1}%{:>15.4}{:>11}{:>10}{:>10}{:>11.2}{:>11.2}",
+            m.rmse_pos_m,
+            100.0 * (m.rmse_pos_m / rmse0 - 1.0),
+            m.max_pos_err_m,
+            m.min_clearance_m
+                .map_or("—".to_string(), |c| format!("{c:.3}")),
+            m.safety_violations,
+            m.fallback_ticks,
+            m.solve_ms.p50,
+            m.solve_ms.p99
+        );
+    }
+    Ok(s)
+}
+
+/// Loads DATA: MCAP when the file starts with the MCAP magic, CSV otherwise.
+pub fn load_dataset(path: &Path, source: SourceArg) -> anyhow::Result<Dataset> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let origin = path.display().to_string();
+    if bytes.starts_with(b"\x89MCAP") {
+        return dataset_from_log(path, source);
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|_| anyhow::anyhow!("{origin}: neither an MCAP log nor a UTF-8 CSV file"))?;
+    Ok(Dataset::from_csv(&text, &origin)?)
+}
+
+fn dataset_from_log(path: &Path, source: SourceArg) -> anyhow::Result<Dataset> {
+    let origin = path.display().to_string();
+    let log = hexa_log::read_log(path)?;
+    if log.state.is_empty() || log.command.is_empty() {
+        bail!(
+            "log {origin}: {} state and {} command messages; both topics are needed",
+            log.state.len(),
+            log.command.len()
+        );
+    }
+    let commands: HashMap<u64, [f64; 4]> = log.command.iter().map(|c| (c.state_seq, c.u)).collect();
+    let truth: HashMap<i64, [f64; 8]> = log
+        .true_state
+        .iter()
+        .map(|s| ((s.stamp_s * 1e6).round() as i64, s.x))
+        .collect();
+    let mut rows: Vec<(f64, [f64; 8], [f64; 4])> = Vec::new();
+    for s in &log.state {
+        let Some(u) = commands.get(&s.seq) else {
+            continue;
+        };
+        let x = match source {
+            SourceArg::Measured => s.x,
+            SourceArg::True => {
+                *truth
+                    .get(&((s.stamp_s * 1e6).round() as i64))
+                    .ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "log {origin}: no true_state at t = {} s (use --source measured)",
+                            s.stamp_s
+                        )
+                    })?
+            }
+        };
+        rows.push((s.stamp_s, x, *u));
+    }
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(Dataset::new(
+        origin,
+        rows.iter().map(|r| r.0).collect(),
+        rows.iter()
+            .map(|r| Vector4::new(r.1[4], r.1[5], r.1[6], r.1[7]))
+            .collect(),
+        rows.iter().map(|r| Vector4::from(r.2)).collect(),
+    )?)
+}
+
+fn window(d: Dataset, w: &Option<String>) -> anyhow::Result<Dataset> {
+    let Some(w) = w else { return Ok(d) };
+    let (a, b) = w
+        .split_once(':')
+        .ok_or_else(|| anyhow::anyhow!("option --window: `{w}`: expected FROM:TO in seconds"))?;
+    let parse = |v: &str, inf: f64| -> anyhow::Result<f64> {
+        if v.is_empty() {
+            Ok(inf)
+        } else {
+            v.parse()
+                .map_err(|_| anyhow::anyhow!("option --window: `{v}` is not a number"))
+        }
+    };
+    Ok(d.window(parse(a, 0.0)?, parse(b, f64::INFINITY)?)?)
+}
+
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map_or("model".into(), |s| s.to_string_lossy());
+    let ext = path
+        .extension()
+        .map_or("toml".into(), |e| e.to_string_lossy());
+    path.with_file_name(format!("{stem}-{suffix}.{ext}"))
+}
+
+fn write_model(path: &Path, model: &VehicleModel, header: &str) -> anyhow::Result<()> {
+    let body = toml::to_string(&ModelFile::from_model(model))
+        .context("serialising the identified model")?;
+    std::fs::write(path, format!("{header}{body}"))
+        .with_context(|| format!("writing {}", path.display()))?;
+    // The file must load back exactly as a model file does everywhere else.
+    ModelFile::load(path)?;
+    Ok(())
+}
+
+fn fmt_matrix(out: &mut String, name: &str, m: &nalgebra::Matrix4<f64>) {
+    for i in 0..4 {
+        let lead = if i == 0 {
+            format!("{name} =")
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "  {lead:<4} [{:>9.4} {:>9.4} {:>9.4} {:>9.4} ]",
+            m[(i, 0)],
+            m[(i, 1)],
+            m[(i, 2)],
+            m[(i, 3)]
+        );
+    }
+}
+
+fn report_dmdc(fit: &DmdcFit, truth: Option<&DmdcDynamics>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "DMDc ({}), {} snapshots, rank {} → kept {} of {}",
+        fit.options.derivative,
+        fit.snapshots,
+        fit.options.rank,
+        fit.rank,
+        fit.singular_values.len()
+    );
+    let sv: Vec<String> = fit
+        .singular_values
+        .iter()
+        .map(|v| format!("{v:.4e}"))
+        .collect();
+    let _ = writeln!(s, "  singular values of Ω: {}", sv.join(" "));
+    let _ = write!(s, "  velocity noise σ̂ = {:.2e}", fit.noise_std);
+    if let Some(t) = fit.threshold {
+        let _ = write!(s, ", optimal hard threshold τ = {t:.3e}");
+    }
+    s.push('\n');
+    fmt_matrix(&mut s, "A", &fit.a);
+    fmt_matrix(&mut s, "B", &fit.b);
+    if let Some(t) = truth {
+        let _ = writeln!(
+            s,
+            "  ‖[A B] − [A₀ B₀]‖_F / ‖[A₀ B₀]‖_F = {:.3} %",
+            100.0 * fit.relative_error(t)
+        );
+    }
+    s
+}
+
+fn report_el(fit: &ElFit) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Euler–Lagrange (a = {}, b = {}{}), {} samples per channel; equation-error RMS {:.3e} {:.3e} {:.3e} {:.3e}",
+        fit.a,
+        fit.b,
+        if fit.bounded {
+            ", bounded QP (Clarabel)"
+        } else {
+            ""
+        },
+        fit.samples,
+        fit.residual_rms[0],
+        fit.residual_rms[1],
+        fit.residual_rms[2],
+        fit.residual_rms[3]
+    );
+    for p in &fit.params {
+        let name = format!("ζ{}", p.index);
+        let body = match &p.status {
+            Identifiability::Identified => {
+                let se = p.std_err.unwrap_or(f64::NAN);
+                let flag = if p.value.abs() < 2.0 * se {
+                    "   (not significant: |ζ| < 2 s.e.)"
+                } else {
+                    ""
+                };
+                let bound = if p.at_bound { "   (at its bound)" } else { "" };
+                format!("{:>11.5} ± {:<9.2e}{flag}{bound}", p.value, se)
+            }
+            Identifiability::NotIdentifiable { reason } => {
+                format!(
+                    "{:>11}   not identifiable: {reason}; set to {}",
+                    "—", p.value
+                )
+            }
+            Identifiability::Combination { with } => {
+                let w: Vec<String> = with.iter().map(|i| format!("ζ{i}")).collect();
+                format!(
+                    "{:>11.5}   only its combination with {} is identifiable (minimum-norm split)",
+                    p.value,
+                    w.join(", ")
+                )
+            }
+        };
+        let _ = writeln!(s, "  {name:<4} {:<12} {body}", p.regressor);
+    }
+    s
+}
+
+const CHANNELS: [&str; 4] = ["μ_l", "μ_m", "μ_n", "ω"];
+
+fn ise_table(rows: &[(&str, &Validation)]) -> String {
+    let mut s = format!("  {:<8}", "ISE");
+    for c in CHANNELS {
+        let _ = write!(s, "{c:>12}");
+    }
+    s.push_str("      fit % per channel\n");
+    for (name, v) in rows {
+        let _ = write!(s, "  {name:<8}");
+        for i in 0..4 {
+            let _ = write!(s, "{:>12.4e}", v.ise[i]);
+        }
+        let fits: Vec<String> = v.fit_percent.iter().map(|f| format!("{f:.1}")).collect();
+        let _ = writeln!(
+            s,
+            "      {}{}",
+            fits.join(" / "),
+            if v.finite { "" } else { "   (diverged)" }
+        );
+    }
+    s
+}
+
+fn series_csv(rows: &[(&str, &Validation)]) -> String {
+    let mut s = String::from("t_s,mu_l,mu_m,mu_n,omega");
+    for (name, _) in rows {
+        for c in ["mu_l", "mu_m", "mu_n", "omega"] {
+            let _ = write!(s, ",{}_{c}", name.to_lowercase());
+        }
+    }
+    s.push('\n');
+    let Some((_, first)) = rows.first() else {
+        return s;
+    };
+    for k in 0..first.t.len() {
+        let _ = write!(s, "{}", first.t[k]);
+        for v in first.measured[k].iter() {
+            let _ = write!(s, ",{v}");
+        }
+        for (_, v) in rows {
+            for x in v.simulated[k].iter() {
+                let _ = write!(s, ",{x}");
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Runs `hexa sysid`.
+pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
+    let method = if args.compare {
+        Method::Both
+    } else {
+        args.method
+    };
+    let rank: RankSelection = args.rank.parse()?;
+    let bounds: Vec<ZetaBound> = args
+        .zeta_bounds
+        .iter()
+        .map(|b| b.parse())
+        .collect::<Result<_, _>>()?;
+    if !(args.lambda.is_finite() && args.lambda > 0.0) {
+        bail!(
+            "option --lambda: {}: must be a positive number",
+            args.lambda
+        );
+    }
+    let data = window(load_dataset(&args.data, args.source)?, &args.window)?;
+    let val = match &args.validate {
+        Some(p) => Some(load_dataset(p, args.source)?),
+        None => None,
+    };
+    let truth = match &args.truth {
+        Some(p) => match ModelFile::load(p)?.dynamics {
+            Dynamics::Dmdc(d) => Some(d),
+            Dynamics::EulerLagrange(_) => {
+                bail!("--truth {}: an [A B] error needs a dmdc model", p.display())
+            }
+        },
+        None => None,
+    };
+    println!(
+        "data {}: {} samples, Δt = {:.4} s, {:.1} s",
+        data.origin,
+        data.len(),
+        data.dt(),
+        data.len() as f64 * data.dt()
+    );
+    let source = args.data.display().to_string();
+    let mut models: Vec<(&str, VehicleModel)> = Vec::new();
+    if matches!(method, Method::Dmdc | Method::Both) {
+        let derivative = match args.derivative {
+            DerivativeArg::Zoh => Derivative::Zoh,
+            DerivativeArg::Filter => Derivative::Filter {
+                lambda: args.lambda,
+            },
+        };
+        let fit = hexa_sysid::identify_dmdc(&data, &DmdcOptions { rank, derivative })?;
+        print!("\n{}", report_dmdc(&fit, truth.as_ref()));
+        models.push((
+            "DMDc",
+            VehicleModel {
+                name: "identified-dmdc".into(),
+                kinematics: Kinematics::default(),
+                dynamics: Dynamics::Dmdc(fit.dynamics()),
+            },
+        ));
+    }
+    if matches!(method, Method::El | Method::Both) {
+        let fit = hexa_sysid::identify_el(
+            &data,
+            &ElOptions {
+                a: args.a,
+                b: args.b,
+                lambda: args.lambda,
+                bounds: bounds.clone(),
+            },
+        )?;
+        print!("\n{}", report_el(&fit));
+        let dynamics = fit.dynamics().ok_or_else(|| {
+            anyhow::anyhow!(
+                "the identified H(ζ, a, b) is singular: the data does not determine the inertia \
+                 terms (excite every channel, or bound ζ1, ζ3, ζ5, ζ9 away from 0 with --zeta-bound)"
+            )
+        })?;
+        models.push((
+            "EL",
+            VehicleModel {
+                name: "identified-el".into(),
+                kinematics: Kinematics::default(),
+                dynamics: Dynamics::EulerLagrange(dynamics),
+            },
+        ));
+    }
+    let (vdata, label) = match &val {
+        Some(v) => (v, "held-out"),
+        None => (&data, "in-sample (no --validate given)"),
+    };
+    let results: Vec<(&str, Validation)> = models
+        .iter()
+        .map(|(n, m)| (*n, hexa_sysid::validate(&m.dynamics, vdata)))
+        .collect();
+    let rows: Vec<(&str, &Validation)> = results.iter().map(|(n, v)| (*n, v)).collect();
+    println!(
+        "\nvalidation on {} ({label}): {} samples, simulated from the measured commands\n{}",
+        vdata.origin,
+        vdata.len(),
+        ise_table(&rows)
+    );
+    if args.compare {
+        let better: Vec<String> = (0..4)
+            .map(|i| {
+                let (d, e) = (rows[0].1.ise[i], rows[1].1.ise[i]);
+                format!("{} {}", CHANNELS[i], if d <= e { "DMDc" } else { "EL" })
+            })
+            .collect();
+        println!(
+            "  lower ISE: {}   (paper, Fig. 6: EL 1.26 / 0.35 / 0.0104 / 0.104, DMD 0.56 / 0.16 / 0.0100 / 0.038)",
+            better.join(", ")
+        );
+    }
+    if let Some(path) = &args.fly {
+        println!("\n{}", fly(path, &models)?);
+    }
+    if let Some(path) = &args.series_csv {
+        std::fs::write(path, series_csv(&rows))
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote validation series {}", path.display());
+    }
+    if let Some(out) = &args.out {
+        for (name, model) in &models {
+            let path = if models.len() > 1 {
+                with_suffix(out, &name.to_lowercase())
+            } else {
+                out.clone()
+            };
+            let header = format!(
+                "# Identified by `hexa sysid` ({name}) from {source}.\n\
+                 # mu = [mu_l, mu_m, mu_n, omega], u = mu_ref; see deploy/models/paper-dmd.toml.\n"
+            );
+            write_model(&path, model, &header)?;
+            println!("wrote {name} model {}", path.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
