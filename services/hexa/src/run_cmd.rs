@@ -8,7 +8,7 @@ use hexa_bus::{Bus, BusConfig, IceoryxSettings, TransportKind, topics};
 use hexa_scenario::Scenario;
 use hexa_service::{Clock, StopFlag};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -32,6 +32,9 @@ pub struct RunArgs {
     /// No progress line.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Write the log only, no report (figures, metrics.json, report.md) next to it.
+    #[arg(long)]
+    pub no_report: bool,
     /// Extra random obstacles (stress), passed to obstacle-gen.
     #[arg(long, default_value_t = 0)]
     pub random_obstacles: usize,
@@ -111,7 +114,14 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut services = [
         Service {
             name: "logger",
-            args: vec!["--out".into(), log_s, "--domain".into(), domain.clone()],
+            args: vec![
+                "--out".into(),
+                log_s,
+                "--domain".into(),
+                domain.clone(),
+                "--scenario".into(),
+                scen.clone(),
+            ],
             proc: None,
             restarts: 0,
             failed: false,
@@ -225,9 +235,13 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         .filter(|s| s.failed)
         .map(|s| s.name)
         .collect();
-    let metrics = metrics_from_log(&scenario, &log)?;
+    let recorded = hexa_log::read_log(&log)?;
+    let metrics = hexa_report::metrics_from_log(&scenario.spec, &recorded);
     println!("{}", metrics.summary());
     println!("log: {}", log.display());
+    if !a.no_report {
+        crate::report_cmd::report_into(&log, &out, &Some(a.scenario.clone()))?;
+    }
     if let Some(path) = &a.json {
         std::fs::write(path, serde_json::to_string_pretty(&metrics)? + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
@@ -248,33 +262,4 @@ fn clock_name(c: Clock) -> &'static str {
         Clock::Realtime => "realtime",
         Clock::Lockstep => "lockstep",
     }
-}
-
-/// The metrics of a logged run, computed as `hexa sim` computes them: on the true states, with
-/// the obstacles' true positions from the scenario, and the controller's telemetry.
-pub fn metrics_from_log(scenario: &Scenario, log: &Path) -> anyhow::Result<hexa_sim::Metrics> {
-    let log = hexa_log::read_log(log)?;
-    let spec = &scenario.spec;
-    let mut acc = hexa_sim::MetricsAccumulator::new(
-        spec.run.metrics_from_s,
-        spec.controller.nmpc.safety_radius_m,
-    );
-    let mut obstacles = Vec::new();
-    for s in &log.true_state {
-        hexa_sim::obstacles_at(scenario, s.stamp_s, &mut obstacles);
-        let r = spec.reference.pose_at(s.stamp_s);
-        acc.add_state(
-            s.stamp_s,
-            nalgebra::Vector3::new(s.x[0], s.x[1], s.x[2]),
-            nalgebra::Vector3::new(r[0], r[1], r[2]),
-            &obstacles,
-        );
-    }
-    for t in &log.telemetry {
-        match hexa_service::convert::from_telemetry(t) {
-            Some(tel) => acc.add_tick(&tel),
-            None => acc.add_rejected_state(),
-        }
-    }
-    Ok(acc.finish(&spec.name))
 }

@@ -31,6 +31,9 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
         let log = dir.join("log.mcap");
         crate::sim_log::write(&log, &scenario, &result)?;
         println!("log: {}", log.display());
+        if !args.no_report {
+            crate::report_cmd::report_into(&log, dir, &None)?;
+        }
     }
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&result.metrics)?;

@@ -12,27 +12,11 @@ use hexa_msgs::{ObstacleSet, StateSource, VehicleState};
 use hexa_scenario::Scenario;
 use hexa_service::convert;
 use hexa_sim::SimResult;
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
 fn sim_ns(t_s: f64) -> u64 {
     (t_s * 1e9).round().max(0.0) as u64
-}
-
-/// Records the scenario (path and text) as the log's [`hexa_log::SCENARIO_METADATA`].
-pub fn write_scenario_metadata(rec: &mut Recorder, scenario_path: &Path) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(scenario_path)
-        .with_context(|| format!("reading {}", scenario_path.display()))?;
-    let entries = BTreeMap::from([
-        (
-            hexa_log::SCENARIO_PATH_KEY.to_string(),
-            scenario_path.display().to_string(),
-        ),
-        (hexa_log::SCENARIO_TOML_KEY.to_string(), text),
-    ]);
-    rec.write_metadata(hexa_log::SCENARIO_METADATA, entries)?;
-    Ok(())
 }
 
 /// Writes `result` of flying `scenario` to the MCAP file `path`.
@@ -51,7 +35,9 @@ pub fn write(path: &Path, scenario: &Scenario, result: &SimResult) -> anyhow::Re
 
     // No timed flushes: the file is written in one go and finished.
     let mut rec = Recorder::create(path, Duration::from_secs(3600))?;
-    write_scenario_metadata(&mut rec, &scenario.path)?;
+    let text = std::fs::read_to_string(&scenario.path)
+        .with_context(|| format!("reading {}", scenario.path.display()))?;
+    rec.record_scenario(&scenario.path, &text)?;
     let mut samples = result.trajectory.iter().peekable();
     let mut true_seq = 0u64;
     let mut record_true = |rec: &mut Recorder, s: &hexa_sim::TrueSample| {

@@ -157,6 +157,19 @@ impl Recorder {
         self.flush()
     }
 
+    /// Records the scenario a run flies (the file it was read from and its text) as the
+    /// [`SCENARIO_METADATA`](crate::SCENARIO_METADATA) record.
+    pub fn record_scenario(&mut self, path: &Path, text: &str) -> Result<(), RecorderError> {
+        let entries = BTreeMap::from([
+            (
+                crate::SCENARIO_PATH_KEY.to_string(),
+                path.display().to_string(),
+            ),
+            (crate::SCENARIO_TOML_KEY.to_string(), text.to_string()),
+        ]);
+        self.write_metadata(crate::SCENARIO_METADATA, entries)
+    }
+
     /// Messages recorded per topic.
     pub fn counts(&self) -> &BTreeMap<String, u64> {
         &self.counts

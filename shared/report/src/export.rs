@@ -1,0 +1,231 @@
+//! A log as CSV: one file per topic, columns documented in [`TOPIC_COLUMNS`] (and in the
+//! `COLUMNS.md` written beside the files).
+
+use crate::ReportError;
+use hexa_log::Log;
+use hexa_msgs::{CommandMode, HealthState, ServiceKind, SolveOutcome, StateSource};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Per topic: the file name and its columns with their meaning.
+pub const TOPIC_COLUMNS: [(&str, &[(&str, &str)]); 6] = [
+    ("state", STATE_COLUMNS),
+    ("true_state", STATE_COLUMNS),
+    (
+        "command",
+        &[
+            (
+                "stamp_s",
+                "simulated time of the state this command answers [s]",
+            ),
+            ("wall_ns", "publication wall time [ns since the epoch]"),
+            ("seq", "command sequence number"),
+            ("state_seq", "sequence number of the state it answers"),
+            ("u_l", "forward velocity command [m/s]"),
+            ("u_m", "lateral velocity command [m/s]"),
+            ("u_n", "vertical velocity command [m/s]"),
+            ("u_omega", "yaw-rate command [rad/s]"),
+            ("mode", "Tracking | Fallback | Hover"),
+        ],
+    ),
+    (
+        "obstacles",
+        &[
+            ("stamp_s", "simulated time of the measurement [s]"),
+            ("wall_ns", "publication wall time [ns since the epoch]"),
+            ("seq", "message sequence number"),
+            ("id", "obstacle id (one row per obstacle per message)"),
+            ("x", "centre x [m]"),
+            ("y", "centre y [m]"),
+            ("z", "centre z [m]"),
+            ("vx", "velocity x [m/s]"),
+            ("vy", "velocity y [m/s]"),
+            ("vz", "velocity z [m/s]"),
+            ("radius", "radius [m]"),
+        ],
+    ),
+    (
+        "telemetry",
+        &[
+            ("stamp_s", "simulated time of the state [s]"),
+            ("wall_ns", "publication wall time [ns since the epoch]"),
+            ("seq", "telemetry sequence number"),
+            ("state_seq", "sequence number of the state"),
+            ("solve_ms", "whole NMPC tick wall time [ms]"),
+            ("cost", "objective of the plan"),
+            ("max_slack", "largest obstacle slack [m]"),
+            (
+                "constraint_violation",
+                "largest clearance shortfall of the plan [m]",
+            ),
+            (
+                "min_predicted_clearance",
+                "smallest predicted clearance [m] (1e9 without obstacles)",
+            ),
+            ("primal_residual", "nonlinear constraint residual"),
+            ("dual_residual", "Lagrangian-gradient residual"),
+            ("obstacle_age_s", "age of the obstacle data used [s]"),
+            (
+                "outcome",
+                "Converged | IterationLimit | TimeLimit | SolverFailure | StateRefused",
+            ),
+            ("mode", "Tracking | Fallback | Hover (the command sent)"),
+            ("sqp_iterations", "SQP iterations"),
+            ("qp_iterations", "interior-point iterations"),
+            ("qp_failures", "QPs that failed"),
+            ("obstacles_considered", "obstacles in the QP's slots"),
+            ("degraded", "1 when running degraded (stale obstacles)"),
+        ],
+    ),
+    (
+        "health",
+        &[
+            ("stamp_s", "simulated time [s]"),
+            ("wall_ns", "publication wall time [ns since the epoch]"),
+            ("seq", "heartbeat sequence number"),
+            (
+                "service",
+                "PlantSim | ObstacleGen | Controller | Logger | Bridge | ...",
+            ),
+            ("state", "Ok | Degraded | Failsafe | ..."),
+            ("pid", "process id"),
+            ("received", "messages received on all subscriptions"),
+            ("malformed", "messages dropped as malformed"),
+            ("gaps", "messages missing by sequence gaps"),
+            ("published", "messages published"),
+        ],
+    ),
+];
+
+const STATE_COLUMNS: &[(&str, &str)] = &[
+    ("stamp_s", "simulated time [s]"),
+    ("wall_ns", "publication wall time [ns since the epoch]"),
+    ("seq", "sequence number"),
+    ("x", "position x [m]"),
+    ("y", "position y [m]"),
+    ("z", "position z [m]"),
+    ("psi", "heading [rad]"),
+    ("mu_l", "forward velocity (body) [m/s]"),
+    ("mu_m", "lateral velocity (body) [m/s]"),
+    ("mu_n", "vertical velocity [m/s]"),
+    ("omega", "yaw rate [rad/s]"),
+    ("source", "Measured | True | ..."),
+];
+
+fn name<T: std::fmt::Debug, E>(r: Result<T, E>) -> String {
+    r.map_or_else(|_| "unknown".to_string(), |v| format!("{v:?}"))
+}
+
+fn header(topic: &str) -> String {
+    let cols = TOPIC_COLUMNS
+        .iter()
+        .find(|(t, _)| *t == topic)
+        .map_or(&[][..], |(_, c)| *c);
+    let mut h = cols.iter().map(|(c, _)| *c).collect::<Vec<_>>().join(",");
+    h.push('\n');
+    h
+}
+
+/// Writes `log` as `dir/<topic>.csv` (every topic in [`TOPIC_COLUMNS`], header row first) and
+/// `dir/COLUMNS.md`; returns the files. Floats are written so they read back exactly.
+pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    std::fs::create_dir_all(dir).map_err(ReportError::write(dir))?;
+    let mut files = Vec::new();
+    let mut emit = |topic: &str, body: String| -> Result<(), ReportError> {
+        let path = dir.join(format!("{topic}.csv"));
+        std::fs::write(&path, header(topic) + &body).map_err(ReportError::write(&path))?;
+        files.push(path);
+        Ok(())
+    };
+    for (topic, states) in [("state", &log.state), ("true_state", &log.true_state)] {
+        let mut b = String::new();
+        for s in states {
+            let _ = write!(b, "{},{},{}", s.stamp_s, s.wall_ns, s.seq);
+            for v in s.x {
+                let _ = write!(b, ",{v}");
+            }
+            let _ = writeln!(b, ",{}", name::<StateSource, _>(s.source()));
+        }
+        emit(topic, b)?;
+    }
+    let mut b = String::new();
+    for c in &log.command {
+        let _ = write!(b, "{},{},{},{}", c.stamp_s, c.wall_ns, c.seq, c.state_seq);
+        for v in c.u {
+            let _ = write!(b, ",{v}");
+        }
+        let _ = writeln!(b, ",{}", name(CommandMode::from_code(c.mode)));
+    }
+    emit("command", b)?;
+    let mut b = String::new();
+    for set in &log.obstacles {
+        for o in set.as_slice() {
+            let [x, y, z] = o.position;
+            let [vx, vy, vz] = o.velocity;
+            let _ = writeln!(
+                b,
+                "{},{},{},{},{x},{y},{z},{vx},{vy},{vz},{}",
+                set.stamp_s, set.wall_ns, set.seq, o.id, o.radius
+            );
+        }
+    }
+    emit("obstacles", b)?;
+    let mut b = String::new();
+    for t in &log.telemetry {
+        let _ = writeln!(
+            b,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            t.stamp_s,
+            t.wall_ns,
+            t.seq,
+            t.state_seq,
+            t.solve_time_s * 1e3,
+            t.cost,
+            t.max_slack,
+            t.constraint_violation,
+            t.min_predicted_clearance,
+            t.primal_residual,
+            t.dual_residual,
+            t.obstacle_age_s,
+            name::<SolveOutcome, _>(t.outcome()),
+            name(CommandMode::from_code(t.mode)),
+            t.sqp_iterations,
+            t.qp_iterations,
+            t.qp_failures,
+            t.obstacles_considered,
+            t.degraded
+        );
+    }
+    emit("telemetry", b)?;
+    let mut b = String::new();
+    for h in &log.health {
+        let _ = writeln!(
+            b,
+            "{},{},{},{},{},{},{},{},{},{}",
+            h.stamp_s,
+            h.wall_ns,
+            h.seq,
+            name::<ServiceKind, _>(h.service()),
+            name(HealthState::from_code(h.state)),
+            h.pid,
+            h.received,
+            h.malformed,
+            h.gaps,
+            h.published
+        );
+    }
+    emit("health", b)?;
+    let mut doc = String::from(
+        "# Columns of the exported CSV files\n\nOne file per topic; the first row names the columns.\n",
+    );
+    for (topic, cols) in TOPIC_COLUMNS {
+        let _ = writeln!(doc, "\n## {topic}.csv\n\n| column | meaning |\n|---|---|");
+        for (c, m) in cols {
+            let _ = writeln!(doc, "| `{c}` | {m} |");
+        }
+    }
+    let path = dir.join("COLUMNS.md");
+    std::fs::write(&path, doc).map_err(ReportError::write(&path))?;
+    files.push(path);
+    Ok(files)
+}
