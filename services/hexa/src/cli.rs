@@ -22,6 +22,12 @@ pub enum Command {
     /// Fly a scenario with the four services as separate processes over iceoryx2, then print
     /// the same summary as `hexa sim` (the main command).
     Run(crate::run_cmd::RunArgs),
+    /// Write the figures, metrics.json and report.md of a run from its MCAP log.
+    Report(crate::report_cmd::ReportArgs),
+    /// Overlay the figures of several runs and put their metrics side by side.
+    Compare(crate::report_cmd::CompareArgs),
+    /// Write a log as CSV, one file per topic, with documented columns.
+    Export(crate::report_cmd::ExportArgs),
     /// Solve one optimal-control problem (JSON) to convergence and print plan, cost and status.
     Solve(SolveArgs),
     /// Look at and exercise the transport (echo, burst, router, nodes).
@@ -94,6 +100,9 @@ pub fn main() -> ExitCode {
         Command::Sim(args) => crate::sim_cmd::run(&args),
         Command::Run(args) => crate::run_cmd::run(&args),
         Command::Solve(args) => crate::solve_cmd::run(&args),
+        Command::Report(args) => crate::report_cmd::report(&args),
+        Command::Compare(args) => crate::report_cmd::compare(&args),
+        Command::Export(args) => crate::report_cmd::export(&args),
         Command::Bus(cmd) => crate::bus_cmd::run(&cmd),
         Command::Bridge(args) => hexa_bridge::run(&args),
         Command::PlantSim(args) => hexa_plant_sim::run(&args).map(|()| ExitCode::SUCCESS),

@@ -4,6 +4,8 @@
 //! * `hexa run SCENARIO [--clock realtime|lockstep]` — the four services as processes;
 //! * `hexa sim SCENARIO [--json FILE] [--out DIR]` — the closed loop in one process, lockstep
 //!   clock, optionally logged to MCAP like a service run;
+//! * `hexa report LOG`, `hexa compare LOG…`, `hexa export LOG --csv DIR` — figures, metrics,
+//!   comparisons and CSV from MCAP logs;
 //! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON;
 //! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
 //! * `hexa sysid DATA --method dmdc|el|both` — identify models from a log or CSV, validate;
@@ -15,6 +17,7 @@ pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
 pub mod procs;
+pub mod report_cmd;
 pub mod run_cmd;
 pub mod sim_cmd;
 pub mod sim_log;
