@@ -8,7 +8,10 @@ if docker image inspect "$tag" >/dev/null 2>&1; then
     echo "build-base: $tag exists"
     exit 0
 fi
-command -v debootstrap >/dev/null || apt-get install -y --no-install-recommends debootstrap
+if ! command -v debootstrap >/dev/null; then
+    apt-get install -y -qq --no-install-recommends debootstrap >/dev/null 2>&1 \
+        || { apt-get update -qq && apt-get install -y -qq --no-install-recommends debootstrap; }
+fi
 # The mirror apt uses (deb822 sources first, then the one-line format), else deb.debian.org.
 mirror="$(sed -n 's/^URIs: *//p' /etc/apt/sources.list.d/debian.sources 2>/dev/null | grep -v security | head -n1 || true)"
 if [ -z "$mirror" ]; then
