@@ -1,0 +1,670 @@
+//! Docker deployments (issue 7): real containers, real TLS, real Zenoh, nothing mocked.
+//!
+//! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: four containers over iceoryx2.
+//! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
+//!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL.
+//! * `split_partition_and_rogues` — rogue containers without a certificate and with a valid
+//!   certificate of the wrong identity, then the ground network cut for 5 s.
+//!
+//! Each flight is the whole `paper-sim` scenario (100 s) in real time; its log must show zero
+//! safety violations and a tracking RMSE within 15 % of the lockstep figure of the same
+//! scenario (`hexa sim`, computed here). Every container must exit 0 on `compose down`.
+//! Figures are measured from the logs' simulated-time stamps and printed as `figure …` lines.
+//!
+//! The image is built here with no registry (`deploy/build-image.sh`: debootstrap base, the
+//! release binary); it is rebuilt only when the binary or the shipped configuration changed.
+//! Docker is required: without it these tests fail, unless `HEXA_SKIP_DOCKER=1` is set.
+
+use hexa_msgs::{CommandMode, HealthState, ServiceKind};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+const IMAGE: &str = "hexa:local";
+/// Lockstep figure × this is the tracking bound (the issue: within 15 %).
+const TRACKING_TOLERANCE: f64 = 1.15;
+/// The plant's watchdog timeout (plant-sim's default, which the compose files keep) \[s\].
+const COMMAND_TIMEOUT_S: f64 = 0.3;
+/// How long the ground network stays cut.
+const PARTITION: Duration = Duration::from_secs(5);
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn paper_sim() -> PathBuf {
+    root().join("deploy/scenarios/paper-sim.toml")
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .expect("clock after 1970")
+        .as_nanos() as u64
+}
+
+/// False (skip) only when `HEXA_SKIP_DOCKER=1`; panics when docker is missing otherwise.
+fn docker_ready() -> bool {
+    if std::env::var("HEXA_SKIP_DOCKER").as_deref() == Ok("1") {
+        eprintln!("HEXA_SKIP_DOCKER=1: docker deployment test skipped");
+        return false;
+    }
+    let ok = Command::new("docker")
+        .args(["info", "--format", "{{.ServerVersion}}"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        ok,
+        "docker is not available (`docker info` failed): the deployment tests need a Docker \
+         engine with compose; set HEXA_SKIP_DOCKER=1 to skip them on a machine without one"
+    );
+    IMAGE_BUILT.get_or_init(build_image);
+    true
+}
+
+static IMAGE_BUILT: OnceLock<()> = OnceLock::new();
+
+fn build_image() {
+    let started = Instant::now();
+    let out = run(Command::new("bash")
+        .arg(root().join("deploy/build-image.sh"))
+        .arg(IMAGE));
+    eprintln!(
+        "{} ({:.1} s)",
+        String::from_utf8_lossy(&out.stdout).trim(),
+        started.elapsed().as_secs_f64()
+    );
+}
+
+/// Runs a command to completion; panics with its output unless it succeeded.
+fn run(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("spawning a command");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
+/// `docker-compose` (Debian's compose v1) or the `docker compose` plugin.
+fn compose_cmd() -> Vec<String> {
+    static CMD: OnceLock<Vec<String>> = OnceLock::new();
+    CMD.get_or_init(|| {
+        let v1 = Command::new("docker-compose")
+            .arg("version")
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if v1 {
+            vec!["docker-compose".into()]
+        } else {
+            vec!["docker".into(), "compose".into()]
+        }
+    })
+    .clone()
+}
+
+/// A fresh temporary directory the containers' user (uid 10001) can write to.
+fn tmp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hexa-deploy-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("tmp dir");
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o777)).expect("chmod");
+    d
+}
+
+/// The lockstep figures of the scenario (`hexa sim`, one process, deterministic).
+fn lockstep_reference() -> &'static hexa_sim::Metrics {
+    static REF: OnceLock<hexa_sim::Metrics> = OnceLock::new();
+    REF.get_or_init(|| {
+        let dir = tmp_dir("lockstep");
+        let json = dir.join("metrics.json");
+        run(Command::new(hexa_tests::hexa_exe())
+            .arg("sim")
+            .arg(paper_sim())
+            .arg("--json")
+            .arg(&json)
+            .arg("--quiet")
+            .stdout(Stdio::null()));
+        let text = std::fs::read_to_string(&json).expect("lockstep metrics");
+        let m: hexa_sim::Metrics = serde_json::from_str(&text).expect("metrics JSON");
+        eprintln!(
+            "figure lockstep paper-sim: rmse {:.4} m, violations {}",
+            m.rmse_pos_m, m.safety_violations
+        );
+        m
+    })
+}
+
+/// One compose project: its files, environment and log folder; taken down on drop.
+struct Deployment {
+    project: String,
+    args: Vec<String>,
+    env: Vec<(String, String)>,
+    dir: PathBuf,
+    started_s: u64,
+    down: bool,
+}
+
+impl Deployment {
+    fn new(tag: &str, file: &str, env_file: Option<&str>) -> Self {
+        let dir = tmp_dir(tag);
+        let project = format!("hexa{}{tag}", std::process::id());
+        let mut args = vec![
+            "-p".to_string(),
+            project.clone(),
+            "-f".into(),
+            root().join("deploy").join(file).display().to_string(),
+        ];
+        if let Some(e) = env_file {
+            args.push("--env-file".into());
+            args.push(root().join("deploy").join(e).display().to_string());
+        }
+        let logs = dir.join("logs");
+        std::fs::create_dir_all(&logs).expect("log dir");
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&logs, std::fs::Permissions::from_mode(0o777)).expect("chmod");
+        let env = vec![
+            ("HEXA_IMAGE".into(), IMAGE.into()),
+            ("HEXA_LOG_DIR".into(), logs.display().to_string()),
+            ("HEXA_CERTS".into(), dir.join("certs").display().to_string()),
+        ];
+        Self {
+            project,
+            args,
+            env,
+            dir,
+            started_s: now_ns() / 1_000_000_000,
+            down: false,
+        }
+    }
+
+    fn certs(&self) -> PathBuf {
+        self.dir.join("certs")
+    }
+
+    fn log(&self, name: &str) -> PathBuf {
+        self.dir.join("logs").join(name)
+    }
+
+    /// Test certificates for the router, ground, air and a rogue identity.
+    fn make_certs(&self) {
+        run(Command::new("bash")
+            .arg(root().join("deploy/certs.sh"))
+            .arg(self.certs())
+            .args(["ground", "air", "rogue"]));
+    }
+
+    fn compose(&self, args: &[&str]) -> Output {
+        let cmd = compose_cmd();
+        run(Command::new(&cmd[0])
+            .args(&cmd[1..])
+            .args(&self.args)
+            .args(args)
+            .envs(self.env.iter().map(|(k, v)| (k, v))))
+    }
+
+    fn up(&self) {
+        self.compose(&["up", "-d", "--no-build"]);
+    }
+
+    fn container(&self, service: &str) -> String {
+        let id = stdout(&self.compose(&["ps", "-q", service]));
+        assert!(
+            !id.is_empty(),
+            "{}: no container for {service}",
+            self.project
+        );
+        id
+    }
+
+    /// Every container of the project: (name, status, exit code).
+    fn states(&self) -> Vec<(String, String, i64)> {
+        let ids = stdout(&self.compose(&["ps", "-q"]));
+        let mut out = Vec::new();
+        for id in ids.lines().filter(|l| !l.is_empty()) {
+            let s = stdout(&run(Command::new("docker").args([
+                "inspect",
+                "-f",
+                "{{.Name}} {{.State.Status}} {{.State.ExitCode}}",
+                id,
+            ])));
+            let mut p = s.split_whitespace();
+            let name = p.next().unwrap_or_default().trim_start_matches('/').into();
+            let status = p.next().unwrap_or_default().into();
+            let code = p.next().and_then(|c| c.parse().ok()).unwrap_or(-1);
+            out.push((name, status, code));
+        }
+        out
+    }
+
+    /// Waits (up to `timeout`) for a service's container to exit; its exit code.
+    fn wait_exit(&self, service: &str, timeout: Duration) -> i64 {
+        let id = self.container(service);
+        let deadline = Instant::now() + timeout;
+        loop {
+            let s = stdout(&run(Command::new("docker").args([
+                "inspect",
+                "-f",
+                "{{.State.Status}} {{.State.ExitCode}}",
+                &id,
+            ])));
+            if let Some(code) = s.strip_prefix("exited ") {
+                return code.parse().expect("exit code");
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{}: {service} still {s} after {timeout:?}",
+                self.project
+            );
+            std::thread::sleep(Duration::from_secs(1));
+        }
+    }
+
+    /// `compose down`: the exit code of every container that stopped during the test, read
+    /// from the engine's `die` events (the containers are gone afterwards).
+    fn down(&mut self) -> Vec<(String, i64)> {
+        self.compose(&["down", "-v", "--timeout", "20"]);
+        self.down = true;
+        let until = now_ns() / 1_000_000_000 + 1;
+        let events = run(Command::new("docker").args([
+            "events",
+            "--since",
+            &self.started_s.to_string(),
+            "--until",
+            &until.to_string(),
+            "--filter",
+            &format!("label=com.docker.compose.project={}", self.project),
+            "--filter",
+            "event=die",
+            "--format",
+            "{{.Actor.Attributes.name}} {{.Actor.Attributes.exitCode}}",
+        ]));
+        stdout(&events)
+            .lines()
+            .filter_map(|l| {
+                let (n, c) = l.rsplit_once(' ')?;
+                Some((n.to_string(), c.parse().ok()?))
+            })
+            .collect()
+    }
+
+    /// `down`, then every container must have exited 0.
+    fn down_all_zero(&mut self, expected: usize) {
+        let exits = self.down();
+        eprintln!("figure {} exit codes: {exits:?}", self.project);
+        assert_eq!(
+            exits.len(),
+            expected,
+            "{}: die events {exits:?}",
+            self.project
+        );
+        assert!(
+            exits.iter().all(|(_, c)| *c == 0),
+            "{}: a container exited non-zero: {exits:?}",
+            self.project
+        );
+    }
+
+    /// Runs a one-off container of the image on one of the project's networks.
+    fn docker_run(&self, network: &str, certs: &Path, args: &[&str]) -> Output {
+        Command::new("docker")
+            .args(["run", "--rm", "--network"])
+            .arg(format!("{}_{network}", self.project))
+            .arg("-v")
+            .arg(format!("{}:/etc/hexa/certs:ro", certs.display()))
+            .arg(IMAGE)
+            .args(args)
+            .output()
+            .expect("docker run")
+    }
+}
+
+impl Drop for Deployment {
+    fn drop(&mut self) {
+        if self.down {
+            return;
+        }
+        let cmd = compose_cmd();
+        let base = || {
+            let mut c = Command::new(&cmd[0]);
+            c.args(&cmd[1..])
+                .args(&self.args)
+                .envs(self.env.iter().map(|(k, v)| (k, v)));
+            c
+        };
+        if std::thread::panicking() {
+            let _ = base().args(["logs", "--no-color", "--tail", "20"]).status();
+        }
+        let _ = base()
+            .args(["down", "-v", "--timeout", "5"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status();
+    }
+}
+
+/// The flight's figures from a log, checked against the lockstep reference.
+fn check_flight(name: &str, log: &Path) -> hexa_sim::Metrics {
+    let scenario = hexa_scenario::Scenario::load(&paper_sim()).expect("scenario");
+    let recorded = hexa_log::read_log(log).expect("log");
+    let m = hexa_report::metrics_from_log(&scenario.spec, &recorded);
+    let lockstep = lockstep_reference();
+    let flown = recorded.true_state.last().map_or(0.0, |s| s.stamp_s);
+    eprintln!(
+        "figure {name}: flown {flown:.2} s, rmse {:.4} m ({:+.1} % vs lockstep {:.4}), max err {:.3} m, \
+         min clearance {:?} m, violations {}, hover ticks {}",
+        m.rmse_pos_m,
+        100.0 * (m.rmse_pos_m / lockstep.rmse_pos_m - 1.0),
+        lockstep.rmse_pos_m,
+        m.max_pos_err_m,
+        m.min_clearance_m,
+        m.safety_violations,
+        m.hover_ticks
+    );
+    assert!(flown >= 60.0, "{name}: only {flown} s in the log");
+    assert_eq!(m.safety_violations, 0, "{name}: safety violations");
+    assert!(
+        m.rmse_pos_m <= TRACKING_TOLERANCE * lockstep.rmse_pos_m,
+        "{name}: rmse {} is beyond {TRACKING_TOLERANCE} × lockstep {}",
+        m.rmse_pos_m,
+        lockstep.rmse_pos_m
+    );
+    m
+}
+
+/// Flies a whole deployment: up, the plant's run to its end, down, then the log's figures.
+fn fly(mut d: Deployment, log: &str, containers: usize) {
+    d.up();
+    let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
+    assert_eq!(plant, 0, "plant-sim exit code");
+    d.down_all_zero(containers);
+    check_flight(&d.project, &d.log(log));
+}
+
+#[test]
+fn one_host_compose_flies_paper_sim() {
+    if !docker_ready() {
+        return;
+    }
+    fly(
+        Deployment::new("onehost", "compose.yaml", None),
+        "log.mcap",
+        4,
+    );
+}
+
+#[test]
+fn split_ground_controller_flies_paper_sim() {
+    if !docker_ready() {
+        return;
+    }
+    let d = Deployment::new(
+        "splitground",
+        "compose.split.yaml",
+        Some("split-ground.env"),
+    );
+    d.make_certs();
+    fly(d, "ground.mcap", 8);
+}
+
+#[test]
+fn split_onboard_controller_flies_paper_sim() {
+    if !docker_ready() {
+        return;
+    }
+    let d = Deployment::new(
+        "splitonboard",
+        "compose.split.yaml",
+        Some("split-onboard.env"),
+    );
+    d.make_certs();
+    fly(d, "ground.mcap", 8);
+}
+
+/// A command marker (u\[0\]) no controller produces: what the rogues publish.
+const ROGUE_MARKER: f64 = 9.5;
+
+/// Rogues publish commands for the flying vehicle; which of them got out of the router is seen
+/// by a probe on the air network on another vehicle id, with a positive control (ground).
+fn rogues(d: &Deployment) {
+    let certs = d.certs();
+    // Without a certificate (it trusts the CA but has no key): mTLS refuses the link.
+    let nocert = certs.join("nocert");
+    std::fs::create_dir_all(&nocert).expect("dir");
+    std::fs::copy(certs.join("ca.pem"), nocert.join("ca.pem")).expect("ca");
+    let marker = ROGUE_MARKER.to_string();
+    let burst = |cfg: &str, vehicle: &str| -> Vec<String> {
+        [
+            "bus",
+            "burst",
+            "--topic",
+            "command",
+            "--count",
+            "50",
+            "--rate",
+            "50",
+            "--settle",
+            "1",
+            "--marker",
+            &marker,
+            "--vehicle",
+            vehicle,
+            "--transport",
+            "zenoh",
+            "--zenoh-config",
+            cfg,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    fn as_refs(v: &[String]) -> Vec<&str> {
+        v.iter().map(String::as_str).collect()
+    }
+    let nocert_run = d.docker_run(
+        "ground",
+        &nocert,
+        &as_refs(&burst("/etc/hexa/zenoh/client-nocert.json5", "hexa1")),
+    );
+    let err = String::from_utf8_lossy(&nocert_run.stderr);
+    eprintln!(
+        "figure rogue without certificate: exit {:?}: {}",
+        nocert_run.status.code(),
+        err.trim()
+    );
+    assert!(
+        !nocert_run.status.success() && err.contains("Unable to connect"),
+        "a client without a certificate joined"
+    );
+    // Plain TCP to the TLS listener: no session either.
+    let mut plain = burst("/etc/hexa/zenoh/client-nocert.json5", "hexa1");
+    plain.extend(["--connect".into(), "tcp/router:7447".into()]);
+    let plain_run = d.docker_run("ground", &nocert, &as_refs(&plain));
+    eprintln!(
+        "figure rogue over plain tcp: exit {:?}",
+        plain_run.status.code()
+    );
+    assert!(!plain_run.status.success(), "a plain-TCP client joined");
+
+    // Valid certificates, wrong identity for commands: the rogue CN and the air CN publish
+    // commands for the flying vehicle; the ground CN publishes on a probe vehicle only.
+    let probe_name = format!("{}-probe", d.project);
+    let probe = Command::new("docker")
+        .args(["run", "--rm", "--name", &probe_name, "--network"])
+        .arg(format!("{}_air", d.project))
+        .arg("-v")
+        .arg(format!(
+            "{}:/etc/hexa/certs:ro",
+            certs.join("air").display()
+        ))
+        .args([
+            IMAGE,
+            "bus",
+            "echo",
+            "command",
+            "--vehicle",
+            "probe",
+            "--idle-timeout",
+            "120",
+            "--transport",
+            "zenoh",
+            "--zenoh-config",
+            "/etc/hexa/zenoh/client.json5",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("probe");
+    std::thread::sleep(Duration::from_secs(3));
+    let client = "/etc/hexa/zenoh/client.json5";
+    // The ground identity first: the positive control shows the probe's subscription is live.
+    for (id, network, vehicle) in [
+        ("ground", "ground", "probe"),
+        ("rogue", "ground", "hexa1"),
+        ("rogue", "ground", "probe"),
+        ("air", "air", "hexa1"),
+        ("air", "air", "probe"),
+    ] {
+        let out = d.docker_run(network, &certs.join(id), &as_refs(&burst(client, vehicle)));
+        assert!(
+            out.status.success(),
+            "{id} burst on {vehicle}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    // Every line is flushed as it comes: stop the probe hard (it is PID 1 without a handler).
+    let _ = Command::new("docker")
+        .args(["kill", &probe_name])
+        .stdout(Stdio::null())
+        .status();
+    let probe = probe.wait_with_output().expect("probe output");
+    let text = String::from_utf8_lossy(&probe.stdout);
+    let received = text.lines().filter_map(hexa_tests::message).count();
+    eprintln!(
+        "figure probe vehicle: commands received {received} (ground identity sent 50; rogue and air identities 50 each)"
+    );
+    assert_eq!(
+        received, 50,
+        "the probe must see exactly the ground identity's commands: {text}"
+    );
+}
+
+#[test]
+fn split_partition_and_rogues() {
+    if !docker_ready() {
+        return;
+    }
+    let mut d = Deployment::new("partition", "compose.split.yaml", Some("split-ground.env"));
+    d.make_certs();
+    d.up();
+    std::thread::sleep(Duration::from_secs(8));
+    rogues(&d);
+
+    // The partition: the router loses the ground network for 5 s.
+    let router = d.container("router");
+    let ground = format!("{}_ground", d.project);
+    std::thread::sleep(Duration::from_secs(3));
+    let cut_ns = now_ns();
+    run(Command::new("docker").args(["network", "disconnect", &ground, &router]));
+    std::thread::sleep(PARTITION);
+    run(Command::new("docker").args(["network", "connect", "--alias", "router", &ground, &router]));
+    let rejoin_ns = now_ns();
+    std::thread::sleep(Duration::from_secs(4));
+    let states = d.states();
+    assert!(
+        states.iter().all(|(_, s, _)| s == "running"),
+        "after the partition every container runs: {states:?}"
+    );
+    let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
+    assert_eq!(plant, 0, "plant-sim exit code");
+    d.down_all_zero(8);
+
+    // What the vehicle saw (the onboard recorder).
+    let air = hexa_log::read_log(&d.log("air.mcap")).expect("air log");
+    assert!(air.complete, "air log complete");
+    let rogue_cmds = air
+        .command
+        .iter()
+        .filter(|c| (c.u[0] - ROGUE_MARKER).abs() < 1e-9)
+        .count();
+    eprintln!(
+        "figure plant commands from rogues: {rogue_cmds} of {} commands",
+        air.command.len()
+    );
+    assert_eq!(rogue_cmds, 0, "the plant received a rogue command");
+
+    let plant_health: Vec<_> = air
+        .health
+        .iter()
+        .filter(|h| h.service().ok() == Some(ServiceKind::PlantSim))
+        .collect();
+    let failsafe = plant_health
+        .iter()
+        .find(|h| h.wall_ns > cut_ns && h.state().ok() == Some(HealthState::Failsafe))
+        .expect("the plant went to failsafe hover after the cut");
+    let last_cmd = air
+        .command
+        .iter()
+        .filter(|c| c.wall_ns < failsafe.wall_ns)
+        .max_by(|a, b| a.stamp_s.total_cmp(&b.stamp_s))
+        .expect("a command before the cut");
+    let hover_after_s = failsafe.stamp_s - last_cmd.stamp_s;
+    // Simulated time of the reconnection: the true state published then.
+    let rejoin_s = air
+        .true_state
+        .iter()
+        .find(|s| s.wall_ns >= rejoin_ns)
+        .expect("true state after reconnection")
+        .stamp_s;
+    let cut_s = air
+        .true_state
+        .iter()
+        .find(|s| s.wall_ns >= cut_ns)
+        .expect("true state after the cut")
+        .stamp_s;
+    let resumed = plant_health
+        .iter()
+        .find(|h| h.stamp_s > failsafe.stamp_s && h.state().ok() == Some(HealthState::Ok))
+        .expect("the plant left failsafe");
+    let tracking = air
+        .command
+        .iter()
+        .filter(|c| c.stamp_s > failsafe.stamp_s && c.mode().ok() == Some(CommandMode::Tracking))
+        .min_by(|a, b| a.stamp_s.total_cmp(&b.stamp_s))
+        .expect("tracking commands after reconnection");
+    let recovery_s = resumed.stamp_s - rejoin_s;
+    eprintln!(
+        "figure partition: cut at t = {cut_s:.2} s, last command (state stamp) {:.2} s, failsafe hover at {:.2} s \
+         ({hover_after_s:.3} s after the last command; bound {:.1} s), reconnected at {rejoin_s:.2} s, \
+         commands valid again at {:.2} s ({recovery_s:.3} s after reconnection), first tracking command stamped {:.2} s",
+        last_cmd.stamp_s,
+        failsafe.stamp_s,
+        COMMAND_TIMEOUT_S + 0.1,
+        resumed.stamp_s,
+        tracking.stamp_s
+    );
+    assert!(
+        hover_after_s <= COMMAND_TIMEOUT_S + 0.1,
+        "hover {hover_after_s} s after the last command"
+    );
+    assert!(
+        (cut_s..rejoin_s).contains(&failsafe.stamp_s) && resumed.stamp_s > cut_s + 1.0,
+        "the failsafe episode is the partition's"
+    );
+    assert!(
+        recovery_s <= 2.0,
+        "tracking resumed {recovery_s} s after reconnection"
+    );
+}
