@@ -42,22 +42,22 @@ pub enum SourceArg {
     True,
 }
 
-/// `hexa sysid`.
-///
-/// DATA is an MCAP log (`hexa sim SCENARIO --out DIR` writes DIR/hexa.mcap; `hexa run` and the
-/// logger write the same topics): the `state` topic gives `μ` at each control tick and the
-/// `command` answering that state gives `u`. Or a CSV file with a header row naming the columns
-/// (any order, extra columns ignored, `#` comment lines): `t_s, mu_l, mu_m, mu_n, omega,
-/// mu_l_ref, mu_m_ref, mu_n_ref, omega_ref` — time [s], body velocities [m/s, rad/s] and the
-/// velocity references sent, uniformly sampled, each reference held until the next row.
+/// `hexa sysid` (DATA is documented on its argument).
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     hexa sim deploy/scenarios/sysid-excite.toml --out runs/excite\n  \
     hexa sim deploy/scenarios/sysid-validate.toml --out runs/validate\n  \
-    hexa sysid runs/excite/hexa.mcap --method both --validate runs/validate/hexa.mcap --compare --out runs/id.toml\n  \
+    hexa sysid runs/excite/log.mcap --method both --validate runs/validate/log.mcap --compare --out runs/id.toml\n  \
     hexa sysid flight.csv --method dmdc --rank energy:0.999 --out dmd.toml")]
 pub struct SysidArgs {
-    /// Identification data: an MCAP log or a CSV file (see above).
+    /// Identification data: an MCAP log or a CSV file.
+    ///
+    /// MCAP: `hexa sim SCENARIO --out DIR` writes DIR/log.mcap (`hexa run` and the logger write
+    /// the same topics); `state` gives μ at each control tick, the `command` answering that
+    /// state gives u. CSV: a header row naming the columns (any order, extra columns ignored,
+    /// `#` comment lines) `t_s, mu_l, mu_m, mu_n, omega, mu_l_ref, mu_m_ref, mu_n_ref,
+    /// omega_ref` (or `u_l, u_m, u_n, u_omega`): time [s], body velocities [m/s, rad/s] and
+    /// the references sent, uniformly sampled, each reference held until the next row.
     pub data: PathBuf,
     /// Model family.
     #[arg(long, value_enum, default_value_t = Method::Both)]
@@ -110,6 +110,10 @@ pub struct SysidArgs {
     /// Write the validation series (t, measured μ, each model's simulated μ) as CSV.
     #[arg(long, value_name = "FILE")]
     pub series_csv: Option<PathBuf>,
+    /// Draw measured against simulated velocities (the paper's Figs. 3 and 5) to
+    /// DIR/sysid_validation.png and .svg.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
     /// Fly this scenario (lockstep, as `hexa sim`) with its own controller model and with each
     /// identified model in its place, and print the metrics side by side.
     #[arg(long, value_name = "SCENARIO")]
@@ -526,6 +530,24 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(path) = &args.fly {
         println!("\n{}", fly(path, &models)?);
+    }
+    if let Some(dir) = &args.plot {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let plot = hexa_report::ValidationPlot {
+            title: format!("Validation ({label}) — {}", vdata.origin),
+            t: &vdata.t,
+            measured: &vdata.mu,
+            models: rows
+                .iter()
+                .map(|(n, v)| hexa_report::ModelSeries {
+                    name: n,
+                    ise: v.ise,
+                    simulated: &v.simulated,
+                })
+                .collect(),
+        };
+        let [png, svg] = hexa_report::write_validation_figure(&plot, dir, "sysid_validation")?;
+        println!("wrote {} and {}", png.display(), svg.display());
     }
     if let Some(path) = &args.series_csv {
         std::fs::write(path, series_csv(&rows))

@@ -22,6 +22,7 @@ mod fig_clearance;
 mod fig_commands;
 mod fig_path;
 mod fig_solve;
+mod fig_sysid;
 mod fig_tracking;
 mod markdown;
 mod metrics;
@@ -30,6 +31,7 @@ mod run;
 
 pub use error::ReportError;
 pub use export::{TOPIC_COLUMNS, export_csv};
+pub use fig_sysid::{ModelSeries, ValidationPlot, write_validation_figure};
 pub use hexa_sim::Metrics;
 pub use markdown::{write_compare, write_report};
 pub use metrics::metrics_from_log;
