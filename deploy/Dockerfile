@@ -12,6 +12,8 @@ ARG BASE=debian:bookworm-slim
 
 # --- builder: the release binary ---------------------------------------------------------------
 FROM ${BUILDER} AS builder
+# Lets build-image.sh remove this stage's image once the runtime image is built.
+LABEL hexa.stage=builder
 WORKDIR /src
 COPY . .
 RUN if [ ! -x target/release/hexa ]; then \

@@ -27,4 +27,8 @@ cp -r deploy/Dockerfile deploy/scenarios deploy/models deploy/services deploy/ze
 DOCKER_BUILDKIT=0 docker build --quiet -f "$ctx/deploy/Dockerfile" \
     --build-arg BUILDER="$base" --build-arg BASE="$base" \
     --label "hexa.hash=$hash" -t "$tag" "$ctx" >/dev/null
+# The builder stage's image and the previous runtime image are now untagged: drop them (only
+# ours, by label).
+docker image prune -f --filter label=hexa.stage=builder >/dev/null
+docker image prune -f --filter label=hexa.hash >/dev/null
 echo "build-image: built $tag ($hash)"

@@ -138,6 +138,7 @@ fn lockstep_reference() -> &'static hexa_sim::Metrics {
             .stdout(Stdio::null()));
         let text = std::fs::read_to_string(&json).expect("lockstep metrics");
         let m: hexa_sim::Metrics = serde_json::from_str(&text).expect("metrics JSON");
+        let _ = std::fs::remove_dir_all(&dir);
         eprintln!(
             "figure lockstep paper-sim: rmse {:.4} m, violations {}",
             m.rmse_pos_m, m.safety_violations
@@ -333,6 +334,10 @@ impl Deployment {
 impl Drop for Deployment {
     fn drop(&mut self) {
         if self.down {
+            if !std::thread::panicking() {
+                // Passed: the logs and test keys go; a failure keeps them for a look.
+                let _ = std::fs::remove_dir_all(&self.dir);
+            }
             return;
         }
         let cmd = compose_cmd();
