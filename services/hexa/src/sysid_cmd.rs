@@ -70,6 +70,10 @@ pub struct SysidArgs {
     /// DMDc acceleration: exact zero-order-hold fit, or the paper's λ/(s+λ) filtering.
     #[arg(long, value_enum, default_value_t = DerivativeArg::Zoh)]
     pub derivative: DerivativeArg,
+    /// DMDc by instrumental variables (`[μ_{k−1}; u_k]` as instruments; with --derivative zoh):
+    /// removes the bias white measurement noise gives least squares.
+    #[arg(long)]
+    pub instrument: bool,
     /// λ of the λ/(s+λ) filter [1/s] (EL always; DMDc with --derivative filter).
     #[arg(long, default_value_t = 1.0)]
     pub lambda: f64,
@@ -280,12 +284,26 @@ fn fmt_matrix(out: &mut String, name: &str, m: &nalgebra::Matrix4<f64>) {
     }
 }
 
+/// A percentage with three decimals, or in scientific notation when that would read 0.000.
+fn percent(p: f64) -> String {
+    if p.abs() >= 1e-3 {
+        format!("{p:.3}")
+    } else {
+        format!("{p:.1e}")
+    }
+}
+
 fn report_dmdc(fit: &DmdcFit, truth: Option<&DmdcDynamics>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "DMDc ({}), {} snapshots, rank {} → kept {} of {}",
+        "DMDc ({}{}), {} snapshots, rank {} → kept {} of {}",
         fit.options.derivative,
+        if fit.options.instrument {
+            ", instrumental variables"
+        } else {
+            ", least squares"
+        },
         fit.snapshots,
         fit.options.rank,
         fit.rank,
@@ -307,8 +325,8 @@ fn report_dmdc(fit: &DmdcFit, truth: Option<&DmdcDynamics>) -> String {
     if let Some(t) = truth {
         let _ = writeln!(
             s,
-            "  ‖[A B] − [A₀ B₀]‖_F / ‖[A₀ B₀]‖_F = {:.3} %",
-            100.0 * fit.relative_error(t)
+            "  ‖[A B] − [A₀ B₀]‖_F / ‖[A₀ B₀]‖_F = {} %",
+            percent(100.0 * fit.relative_error(t))
         );
     }
     s
@@ -464,7 +482,14 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
                 lambda: args.lambda,
             },
         };
-        let fit = hexa_sysid::identify_dmdc(&data, &DmdcOptions { rank, derivative })?;
+        let fit = hexa_sysid::identify_dmdc(
+            &data,
+            &DmdcOptions {
+                rank,
+                derivative,
+                instrument: args.instrument,
+            },
+        )?;
         print!("\n{}", report_dmdc(&fit, truth.as_ref()));
         models.push((
             "DMDc",

@@ -28,14 +28,16 @@ fn dataset(result: &SimResult) -> Dataset {
     .expect("valid data")
 }
 
-fn identify_error(name: &str) -> (f64, SimResult) {
-    let sc = scenario(name);
+fn identify_error(name: &str, seed: u64, instrument: bool) -> (f64, SimResult) {
+    let mut sc = scenario(name);
+    sc.spec.run.seed = seed;
     let result = run_lockstep(&sc, |_| {}).expect("run");
     let fit = identify_dmdc(
         &dataset(&result),
         &DmdcOptions {
             rank: RankSelection::Auto,
             derivative: Derivative::Zoh,
+            instrument,
         },
     )
     .expect("fit");
@@ -47,10 +49,26 @@ fn identify_error(name: &str) -> (f64, SimResult) {
 
 #[test]
 fn a_100_s_excitation_identifies_the_paper_dmd_plant_within_1_and_5_percent() {
-    let (clean, result) = identify_error("sysid-excite-clean");
-    assert!(clean < 0.01, "noise-free: {:.3} %", 100.0 * clean);
-    let (noisy, _) = identify_error("sysid-excite");
-    assert!(noisy < 0.05, "paper noise: {:.3} %", 100.0 * noisy);
+    for instrument in [false, true] {
+        let (clean, _) = identify_error("sysid-excite-clean", 1, instrument);
+        assert!(
+            clean < 1e-6,
+            "noise-free, IV {instrument}: {:.3e} %",
+            100.0 * clean
+        );
+    }
+    // The paper's least squares on the scenario's seed; instrumental variables on five seeds
+    // (least squares ranges 2.0–5.4 % over seeds 1–5: the noise's bias on the fast poles).
+    let (noisy, result) = identify_error("sysid-excite", 1, false);
+    assert!(noisy < 0.05, "paper noise, LS: {:.3} %", 100.0 * noisy);
+    for seed in 1..=5 {
+        let (iv, _) = identify_error("sysid-excite", seed, true);
+        assert!(
+            iv < 0.03,
+            "paper noise, IV, seed {seed}: {:.3} %",
+            100.0 * iv
+        );
+    }
     // The flight obeyed the NMPC's limits and stayed in a box around the start pose.
     let sc = scenario("sysid-excite");
     let nmpc = &sc.spec.controller.nmpc;

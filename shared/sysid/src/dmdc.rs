@@ -54,6 +54,12 @@ pub struct DmdcOptions {
     pub rank: RankSelection,
     /// Where the acceleration comes from.
     pub derivative: Derivative,
+    /// Instrumental variables (zoh only): `Φ = Χ' Zᵀ (Ω Zᵀ)⁺` with the instruments
+    /// `Z = [μ_{k−1}; u_k]`, whose noise is independent of that in `Ω = [μ_k; u_k]`; this
+    /// removes the bias white measurement noise gives least squares (it shrinks the
+    /// poorly excited directions, e.g. the fast poles under rate-limited inputs). The
+    /// pseudo-inverse is truncated to the rank chosen on `Ω`.
+    pub instrument: bool,
 }
 
 /// A DMDc fit.
@@ -202,7 +208,40 @@ pub fn identify_dmdc(data: &Dataset, options: &DmdcOptions) -> Result<DmdcFit, S
                 .into(),
         });
     }
-    let phi = dmd_solve(&target, &omega, rank);
+    let phi = if options.instrument {
+        if options.derivative != Derivative::Zoh {
+            return Err(SysidError::Option {
+                option: "instrument".into(),
+                reason: "the lag-1 instrument needs white noise, which the filter correlates: \
+                         use it with --derivative zoh"
+                    .into(),
+            });
+        }
+        let z = stack(&[&data.mu, &data.u], 0..n - 1);
+        // Drop the first snapshot: its instrument would be μ_{−1}.
+        let mut zi = z.clone();
+        for c in 1..m {
+            for i in 0..4 {
+                zi[(i, c)] = z[(i, c - 1)];
+            }
+        }
+        let cols = 1..m;
+        let (x1, o1, z1) = (
+            target.columns(1, cols.len()).into_owned(),
+            omega.columns(1, cols.len()).into_owned(),
+            zi.columns(1, cols.len()).into_owned(),
+        );
+        let cross = &o1 * z1.transpose();
+        let (u, sv, vt) = sorted_svd(&cross);
+        let r = rank.min(sv.len());
+        let mut pinv = DMatrix::zeros(8, 8);
+        for i in 0..r {
+            pinv += vt.row(i).transpose() * u.column(i).transpose() / sv[i];
+        }
+        x1 * z1.transpose() * pinv
+    } else {
+        dmd_solve(&target, &omega, rank)
+    };
     let (a, b) = match options.derivative {
         Derivative::Zoh => {
             let mut aug = DMatrix::<f64>::identity(8, 8);

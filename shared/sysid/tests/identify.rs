@@ -76,6 +76,7 @@ fn dmdc_recovers_a_random_stable_system_exactly_from_noise_free_data() {
                 &DmdcOptions {
                     rank,
                     derivative: Derivative::Zoh,
+                    instrument: false,
                 },
             )
             .expect("fit");
@@ -94,6 +95,7 @@ fn rank_selection_drops_an_unexcited_channel_and_truncates_on_request() {
     let opts = |rank| DmdcOptions {
         rank,
         derivative: Derivative::Zoh,
+        instrument: false,
     };
     // u4 ≡ 0: Ω has rank 7, the optimal threshold finds it, and the minimum-norm solution
     // leaves B's fourth column at zero while the rest stays exact.
@@ -110,6 +112,7 @@ fn rank_selection_drops_an_unexcited_channel_and_truncates_on_request() {
     let filt = |rank| DmdcOptions {
         rank,
         derivative: Derivative::Filter { lambda: 1.0 },
+        instrument: false,
     };
     let fit = identify_dmdc(&data, &filt(RankSelection::Energy(0.9))).expect("fit");
     let s2: Vec<f64> = fit.singular_values.iter().map(|s| s * s).collect();
