@@ -1,12 +1,19 @@
 //! The controller service: runs the NMPC on each new measured state and publishes the command
 //! and its telemetry.
 //!
-//! * A non-finite state, or (real time) one older than `--max-state-age-s`, is refused: nothing
-//!   is commanded, so the plant's watchdog takes over; the refusal is published as telemetry.
+//! * A non-finite or implausible state (beyond [`STATE_LIMITS`]), or (real time) one older than
+//!   `--max-state-age-s`, is refused: nothing is commanded, so the plant's watchdog takes over;
+//!   the refusal is published as telemetry.
 //! * Lockstep: it waits for the obstacle set stamped with the state's time, so the run is
 //!   deterministic. Real time: it uses the newest set; when that is older than
 //!   `--obstacle-timeout-s` it keeps predicting the last known obstacles from their velocity,
 //!   grows their radius by `--stale-margin-rate` × age, and reports degraded mode.
+//! * Real time: no state for longer than `--max-state-age-s` (the plant is gone or hung) is
+//!   reported as degraded health at once; nothing is commanded until states return.
+//! * After a gap in its commands longer than the plant's watchdog timeout
+//!   (`--plant-command-timeout-s`), or when the state's time goes back (a restarted plant), the
+//!   plant has been hovering: the next plan starts from a zero last command (the rate limit
+//!   holds against what the plant really applied, not the command from before the gap).
 
 #![warn(missing_docs)]
 
@@ -35,9 +42,23 @@ pub struct Args {
     /// Degraded mode: obstacle radii grow by this rate × the data's age \[m/s\].
     #[arg(long, default_value_t = 0.3)]
     pub stale_margin_rate: f64,
+    /// The plant's watchdog timeout \[s, simulated\]: after a longer gap in the commands the
+    /// plant has hovered, so planning restarts from a zero last command.
+    #[arg(long, default_value_t = 0.3)]
+    pub plant_command_timeout_s: f64,
     /// Lockstep: wall seconds to wait for the obstacle set of a state.
     #[arg(long, default_value_t = 10.0)]
     pub lockstep_wait_s: f64,
+}
+
+/// Magnitudes beyond which a finite state is refused as implausible: position \[m\], yaw
+/// \[rad\], body velocities \[m/s\], yaw rate \[rad/s\]. Far outside any flight, well inside
+/// what the NMPC's arithmetic survives.
+pub const STATE_LIMITS: [f64; 8] = [1e4, 1e4, 1e4, 1e3, 100.0, 100.0, 100.0, 100.0];
+
+/// True when every component is within [`STATE_LIMITS`] (false for NaN).
+pub fn plausible(x: &[f64; 8]) -> bool {
+    x.iter().zip(STATE_LIMITS).all(|(v, l)| v.abs() <= l)
 }
 
 /// Runs until SIGINT/SIGTERM.
@@ -68,6 +89,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut obstacles: Option<ObstacleSet> = None;
     let mut estimates: Vec<ObstacleEstimate> = Vec::new();
     let mut last_command = Input::zeros();
+    // Stamp of the state the last command answered.
+    let mut last_command_s: Option<f64> = None;
+    let mut last_state_s = 0.0;
     let (mut seq, mut tel_seq) = (0u64, 0u64);
     let mut health = HealthState::Starting;
     println!(
@@ -77,12 +101,26 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     while !stop.is_set() {
         heartbeat.beat(
-            0.0,
+            last_state_s,
             health,
             &[states.stats(), obstacle_sub.stats()],
             commands.published(),
         )?;
-        let Some(mut state) = states.recv_timeout(Duration::from_millis(100))? else {
+        // Real time: look for silence four times per state-age limit.
+        let wait_ms = if lockstep {
+            100.0
+        } else {
+            250.0 * args.max_state_age_s / args.common.speed
+        };
+        let wait = Duration::from_secs_f64(wait_ms.clamp(1.0, 100.0) * 1e-3);
+        let Some(mut state) = states.recv_timeout(wait)? else {
+            // No state within the age limit: the plant is gone or hung.
+            let silent = states
+                .latest()
+                .is_none_or(|(_, at)| at.as_secs_f64() * args.common.speed > args.max_state_age_s);
+            if !lockstep && silent && health != HealthState::Starting {
+                health = HealthState::Degraded;
+            }
             continue;
         };
         if !lockstep {
@@ -92,10 +130,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             }
         }
         let t = state.stamp_s;
+        if t.is_finite() {
+            last_state_s = t;
+        }
         let age_s =
             hexa_msgs::wall_ns().saturating_sub(state.wall_ns) as f64 * 1e-9 * args.common.speed;
         let stale = !lockstep && age_s > args.max_state_age_s;
-        if !state.is_finite() || stale {
+        if !state.is_finite() || !plausible(&state.x) || stale {
             let m = convert::refused_telemetry(&TickMeta {
                 stamp_s: if t.is_finite() { t } else { 0.0 },
                 seq: tel_seq,
@@ -139,6 +180,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             }
         };
         let measured = State::from(state.x);
+        if last_command_s.is_some_and(|tc| t - tc > args.plant_command_timeout_s + 1e-9 || t < tc) {
+            // The plant's watchdog has been hovering (zero command) since the gap.
+            last_command = Input::zeros();
+        }
         match controller.tick(t, measured, last_command, &estimates, deadline) {
             Ok(r) => {
                 let cmd = convert::command(
@@ -149,9 +194,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     state.seq,
                     state.wall_ns,
                 );
+                if !cmd.is_finite() {
+                    // Never hand the plant a NaN: its watchdog hovers instead.
+                    eprintln!("controller: tick at t = {t}: non-finite command withheld");
+                    health = HealthState::Degraded;
+                    continue;
+                }
                 commands.publish(&cmd)?;
                 seq += 1;
                 last_command = r.command;
+                last_command_s = Some(t);
                 let meta = TickMeta {
                     stamp_s: t,
                     seq: tel_seq,

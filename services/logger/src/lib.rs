@@ -9,7 +9,6 @@
 
 #![warn(missing_docs)]
 
-use anyhow::Context;
 use hexa_bus::{Bus, Subscriber, topics};
 use hexa_log::{Recorder, channel_topic};
 use hexa_msgs::{HealthState, Message, ServiceKind};
@@ -69,13 +68,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
     let stop = StopFlag::install()?;
     let base = match &args.config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            toml::from_str::<hexa_service::ServiceConfig>(&text)
-                .with_context(|| format!("service config {}", p.display()))?
-                .bus
-        }
+        Some(p) => hexa_service::ServiceConfig::load(p)?.bus,
         None => hexa_bus::BusConfig::default(),
     };
     let bus = Bus::open(&args.transport.apply(base)?, "logger")?;

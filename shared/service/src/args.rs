@@ -37,6 +37,24 @@ pub struct ServiceConfig {
     pub bus: BusConfig,
 }
 
+impl ServiceConfig {
+    /// Reads and checks a service configuration file: every error names the file (and the
+    /// field), including values only the transport can judge (an iceoryx2 domain, a Zenoh
+    /// configuration file), which would otherwise fail later without naming the file.
+    pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let cfg: ServiceConfig =
+            toml::from_str(&text).with_context(|| format!("service config {}", path.display()))?;
+        let checked = match cfg.bus.transport {
+            hexa_bus::TransportKind::Iceoryx2 => cfg.bus.iceoryx2.iceoryx_config().map(|_| ()),
+            hexa_bus::TransportKind::Zenoh => cfg.bus.zenoh.zenoh_config().map(|_| ()),
+        };
+        checked.with_context(|| format!("service config {}: bus", path.display()))?;
+        Ok(cfg)
+    }
+}
+
 /// Flags every service takes.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ServiceArgs {
@@ -61,13 +79,7 @@ impl ServiceArgs {
     /// The bus configuration: the file's `[bus]` table (if any) with the flags applied.
     pub fn bus_config(&self) -> anyhow::Result<BusConfig> {
         let base = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("reading {}", path.display()))?;
-                let cfg: ServiceConfig = toml::from_str(&text)
-                    .with_context(|| format!("service config {}", path.display()))?;
-                cfg.bus
-            }
+            Some(path) => ServiceConfig::load(path)?.bus,
             None => BusConfig::default(),
         };
         Ok(self.transport.apply(base)?)
