@@ -6,6 +6,9 @@
 
 #![warn(missing_docs)]
 
+pub mod observe;
+pub mod stack;
+
 pub use hexa::procs::{Proc, free_port};
 use std::path::PathBuf;
 use std::time::Duration;

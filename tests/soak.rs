@@ -1,0 +1,332 @@
+//! Soak: the four services on the real-time clock at `--speed 10` with periodic random SIGKILLs
+//! of the controller, obstacle-gen and the logger (the test restarts each at once, as the
+//! supervisor does; the plant is the vehicle and is never killed). It reports resident memory
+//! over time, message loss and the recovery time of every kill.
+//!
+//! * `soak_short` (CI): 300 simulated seconds (~30 s wall), a kill every 5 s of wall time.
+//! * `soak_long` (ignored; `deploy/soak.sh`): 30 simulated minutes, a kill every 5–15 s;
+//!   `HEXA_SOAK_SIM_S`, `HEXA_SOAK_SPEED`, `HEXA_SOAK_SEED` override.
+
+use hexa_msgs::{CommandMode, HealthState, ServiceKind, wall_ns};
+use hexa_tests::observe::{Observer, Seen, iceoryx};
+use hexa_tests::stack::{SERVICES, Stack, StackOptions, clearance, root};
+use hexa_tests::unique;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+const GUARD: Duration = Duration::from_secs(60);
+
+struct SoakOptions {
+    sim_s: f64,
+    speed: f64,
+    seed: u64,
+    /// Wall seconds between kills: min, max.
+    every_s: (f64, f64),
+}
+
+/// What a kill cost.
+#[derive(Debug)]
+struct Recovery {
+    victim: &'static str,
+    killed_s: f64,
+    /// Simulated seconds from the restarted service's `ready` to normal operation.
+    back_s: f64,
+}
+
+struct SoakReport {
+    recoveries: Vec<Recovery>,
+    rss: Vec<(f64, BTreeMap<&'static str, u64>)>,
+    seen: Seen,
+    log_files: Vec<std::path::PathBuf>,
+    failed: Vec<&'static str>,
+    min_clearance: f64,
+    violations: usize,
+    failsafe_episodes: usize,
+}
+
+/// A seeded stream (SplitMix64) for the kill schedule.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The paper's scenario lengthened to `sim_s` (model paths made absolute).
+fn long_scenario(dir: &std::path::Path, sim_s: f64) -> std::path::PathBuf {
+    let models = root().join("deploy/models");
+    let text = std::fs::read_to_string(root().join("deploy/scenarios/paper-sim.toml"))
+        .expect("scenario")
+        .replace("\"../models/", &format!("\"{}/", models.display()))
+        .replacen("duration_s = 100.0", &format!("duration_s = {sim_s:.1}"), 1);
+    let path = dir.join("soak.toml");
+    std::fs::write(&path, text).expect("write scenario");
+    path
+}
+
+/// Waits until `victim` is back to normal after wall time `ready_ns`; returns the stamp.
+fn back_to_normal(obs: &Observer, victim: &str, ready_ns: u64) -> f64 {
+    match victim {
+        "controller" => obs.wait_for("tracking after a controller restart", GUARD, |s| {
+            s.command
+                .iter()
+                .rev()
+                .take_while(|c| c.wall_ns > ready_ns)
+                .filter(|c| c.mode().is_ok_and(|m| m == CommandMode::Tracking))
+                .last()
+                .map(|c| c.stamp_s)
+        }),
+        "obstacle-gen" => obs.wait_for("normal mode after an obstacle-gen restart", GUARD, |s| {
+            s.telemetry
+                .iter()
+                .rev()
+                .take_while(|t| t.wall_ns > ready_ns)
+                .filter(|t| t.degraded == 0)
+                .last()
+                .map(|t| t.stamp_s)
+        }),
+        // The logger is back when its heartbeat is.
+        _ => obs.wait_for("the restarted logger's heartbeat", GUARD, |s| {
+            s.health_of(ServiceKind::Logger)
+                .find(|h| h.wall_ns > ready_ns)
+                .map(|_| s.now_s())
+        }),
+    }
+}
+
+fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
+    let mut rng = Rng(o.seed);
+    let dir = hexa_tests::stack::tmp_dir(&format!("{tag}-scenario"));
+    let scenario_path = long_scenario(&dir, o.sim_s);
+    let opts = StackOptions {
+        scenario: scenario_path.clone(),
+        speed: o.speed,
+        ..StackOptions::default()
+    };
+    let mut stack = Stack::new(tag, opts);
+    let obs = Observer::start(iceoryx(&stack.domain), &unique(&format!("{tag}obs")));
+    stack.start_all();
+    let mut log_files = vec![stack.log_path().to_path_buf()];
+    let mut recoveries = Vec::new();
+    let mut rss = Vec::new();
+    let mut next_kill =
+        Instant::now() + Duration::from_secs_f64(rng.uniform(o.every_s.0, o.every_s.1));
+    let mut next_rss = Instant::now();
+    let end_s = o.sim_s - 2.0;
+    while obs.with(Seen::now_s) < end_s {
+        if Instant::now() >= next_rss {
+            let t = obs.with(Seen::now_s);
+            let sample: BTreeMap<_, _> = SERVICES
+                .iter()
+                .filter_map(|s| stack.rss_kb(s).map(|kb| (*s, kb)))
+                .collect();
+            rss.push((t, sample));
+            next_rss += Duration::from_secs(2);
+        }
+        if Instant::now() >= next_kill {
+            let victim = ["controller", "obstacle-gen", "logger"][(rng.next() % 3) as usize];
+            let killed_s = obs.with(Seen::now_s);
+            stack.kill(victim);
+            let ready = stack.start(victim);
+            let ready_ns = wall_ns();
+            let ready_s = obs.with(Seen::now_s);
+            if victim == "logger" {
+                let path = ready
+                    .split("→ ")
+                    .nth(1)
+                    .expect("log path")
+                    .trim()
+                    .to_string();
+                log_files.push(path.into());
+            }
+            let back = back_to_normal(&obs, victim, ready_ns);
+            recoveries.push(Recovery {
+                victim,
+                killed_s,
+                back_s: back - ready_s,
+            });
+            next_kill =
+                Instant::now() + Duration::from_secs_f64(rng.uniform(o.every_s.0, o.every_s.1));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(
+            SERVICES.iter().all(|s| stack.is_running(s)),
+            "every service still runs"
+        );
+    }
+    let _ = stack.stop_logger();
+    let failed = stack.stop_all();
+    let seen = obs.finish();
+    let scenario = hexa_scenario::Scenario::load(&scenario_path).expect("scenario");
+    let (min_clearance, violations) = clearance(&scenario, &seen.true_state);
+    let failsafe_episodes = seen
+        .health_of(ServiceKind::PlantSim)
+        .filter(|h| h.state().is_ok_and(|s| s == HealthState::Failsafe))
+        .count();
+    SoakReport {
+        recoveries,
+        rss,
+        seen,
+        log_files,
+        failed,
+        min_clearance,
+        violations,
+        failsafe_episodes,
+    }
+}
+
+/// Prints the report; returns the messages missing from the logs (the logger's outages).
+fn print(tag: &str, r: &SoakReport) -> u64 {
+    eprintln!("SOAK {tag}: RSS [kB] over simulated time");
+    let step = (r.rss.len() / 12).max(1);
+    for (t, sample) in r.rss.iter().step_by(step) {
+        let cols: Vec<String> = sample.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        eprintln!("  t={t:7.1} s  {}", cols.join("  "));
+    }
+    let plant: Vec<u64> = r
+        .rss
+        .iter()
+        .filter_map(|(_, s)| s.get("plant-sim").copied())
+        .collect();
+    let (first, last, max) = (
+        plant.first().copied().unwrap_or(0),
+        plant.last().copied().unwrap_or(0),
+        plant.iter().copied().max().unwrap_or(0),
+    );
+    eprintln!(
+        "SOAK {tag}: plant-sim (never killed) RSS first {first} kB, last {last} kB, max {max} kB"
+    );
+    for victim in ["controller", "obstacle-gen", "logger"] {
+        let v: Vec<f64> = r
+            .recoveries
+            .iter()
+            .filter(|x| x.victim == victim)
+            .map(|x| x.back_s)
+            .collect();
+        if v.is_empty() {
+            continue;
+        }
+        let max = v.iter().copied().fold(f64::MIN, f64::max);
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        eprintln!(
+            "SOAK {tag}: {victim} killed {} times; back to normal after ready: mean {mean:.3} s, max {max:.3} s (simulated)",
+            v.len()
+        );
+    }
+    for x in &r.recoveries {
+        eprintln!(
+            "  kill {:<12} at t={:7.1}  back {:.3} s",
+            x.victim, x.killed_s, x.back_s
+        );
+    }
+    let names = [
+        "true_state",
+        "state",
+        "command",
+        "telemetry",
+        "health",
+        "obstacles",
+    ];
+    let stats: Vec<String> = names
+        .iter()
+        .zip(&r.seen.stats)
+        .filter(|(n, _)| **n != "health")
+        .map(|(n, s)| {
+            format!(
+                "{n} {}/{} gaps/restarts of {}",
+                s.gaps, s.restarts, s.received
+            )
+        })
+        .collect();
+    eprintln!("SOAK {tag}: observer: {}", stats.join(", "));
+    // The logs: true states across every file against what the observer saw.
+    let mut logged = 0u64;
+    for f in &r.log_files {
+        if let Ok(l) = hexa_log::read_log(f) {
+            logged += l.true_state.len() as u64;
+        }
+    }
+    let seen = r.seen.true_state.len() as u64;
+    let missing = seen.saturating_sub(logged);
+    eprintln!(
+        "SOAK {tag}: logs: {} files, {logged} of {seen} true states ({missing} missed during logger outages, {:.2} %)",
+        r.log_files.len(),
+        100.0 * missing as f64 / seen.max(1) as f64
+    );
+    eprintln!(
+        "SOAK {tag}: plant failsafe episodes {}, min clearance {:.3} m, safety violations {} samples, services not exiting 0: {:?}",
+        r.failsafe_episodes, r.min_clearance, r.violations, r.failed
+    );
+    missing
+}
+
+/// Invariants that hold however loaded the machine is.
+fn assert_invariants(r: &SoakReport) {
+    assert!(
+        r.failed.is_empty(),
+        "services exited non-zero: {:?}",
+        r.failed
+    );
+    let [true_state, state, ..] = &r.seen.stats;
+    assert_eq!(
+        (true_state.gaps, true_state.restarts),
+        (0, 0),
+        "the plant's true state reaches the observer whole"
+    );
+    assert_eq!((state.gaps, state.restarts), (0, 0), "measured state whole");
+    assert!(r.seen.true_state.iter().all(|s| s.is_finite()));
+    for f in &r.log_files {
+        let l = hexa_log::read_log(f).expect("every log file reads");
+        let seqs: Vec<u64> = l.true_state.iter().map(|m| m.seq).collect();
+        assert!(
+            seqs.windows(2).all(|w| w[1] == w[0] + 1),
+            "{}: in order, nothing missing within a file",
+            f.display()
+        );
+    }
+    assert!(!r.recoveries.is_empty(), "the soak killed something");
+}
+
+#[test]
+fn soak_short() {
+    let r = soak(
+        "soakshort",
+        &SoakOptions {
+            sim_s: 300.0,
+            speed: 10.0,
+            seed: 8,
+            every_s: (4.0, 6.0),
+        },
+    );
+    print("short", &r);
+    assert_invariants(&r);
+}
+
+#[test]
+#[ignore = "30 simulated minutes (~3.5 min wall): deploy/soak.sh"]
+fn soak_long() {
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let r = soak(
+        "soaklong",
+        &SoakOptions {
+            sim_s: env("HEXA_SOAK_SIM_S", 1800.0),
+            speed: env("HEXA_SOAK_SPEED", 10.0),
+            seed: env("HEXA_SOAK_SEED", 1.0) as u64,
+            every_s: (5.0, 15.0),
+        },
+    );
+    print("long", &r);
+    assert_invariants(&r);
+}
