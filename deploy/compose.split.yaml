@@ -40,7 +40,8 @@ services:
     depends_on: [router]
   air-logger:
     <<: *service
-    command: ["logger", "--out", "/log/air.mcap", "--config", "/etc/hexa/services/default.toml"]
+    command: ["logger", "--out", "/log/air.mcap", "--config", "/etc/hexa/services/default.toml",
+              "--scenario", *scenario]
     volumes: [air-shm:/dev/shm, air-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
     network_mode: none
   plant-sim:
@@ -72,7 +73,8 @@ services:
     network_mode: none
   logger:
     <<: *service
-    command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml"]
+    command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml",
+              "--scenario", *scenario]
     volumes: [ground-shm:/dev/shm, ground-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
     network_mode: none
 

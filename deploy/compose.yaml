@@ -22,7 +22,8 @@ x-service: &service
 services:
   logger:
     <<: *service
-    command: ["logger", "--out", "/log/log.mcap", "--config", "/etc/hexa/services/default.toml"]
+    command: ["logger", "--out", "/log/log.mcap", "--config", "/etc/hexa/services/default.toml",
+              "--scenario", "${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}"]
     volumes:
       - shm:/dev/shm
       - iox:/tmp/iceoryx2

@@ -669,7 +669,8 @@ fn split_partition_and_rogues() {
         "the failsafe episode is the partition's"
     );
     assert!(
-        recovery_s <= 2.0,
-        "tracking resumed {recovery_s} s after reconnection"
+        recovery_s <= 2.0 && tracking.stamp_s - rejoin_s <= 2.0,
+        "tracking resumed {recovery_s} s after reconnection (first tracking command {} s)",
+        tracking.stamp_s
     );
 }
