@@ -122,51 +122,82 @@ pub struct SysidArgs {
     /// identified model in its place, and print the metrics side by side.
     #[arg(long, value_name = "SCENARIO")]
     pub fly: Option<PathBuf>,
+    /// Seeds to fly `--fly` on (comma-separated, e.g. `1,2,3,4,5`); the scenario's own by default.
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub fly_seeds: Vec<u64>,
 }
 
-/// Flies `scenario` with its own controller model, then with each of `models`.
-fn fly(path: &Path, models: &[(&str, VehicleModel)]) -> anyhow::Result<String> {
+/// Flies `scenario` with its own controller model, then with each of `models`, on each seed
+/// (the scenario's own when `seeds` is empty); prints the metrics per model, averaged over the
+/// seeds when there are several.
+fn fly(path: &Path, models: &[(&str, VehicleModel)], seeds: &[u64]) -> anyhow::Result<String> {
     let base = hexa_scenario::Scenario::load(path)?;
-    let own = format!("own ({})", base.controller_model.name);
-    let mut runs: Vec<(String, hexa_sim::Metrics)> = Vec::new();
-    runs.push((own, hexa_sim::run_lockstep(&base, |_| {})?.metrics));
-    for (name, model) in models {
-        let mut sc = base.clone();
-        sc.controller_model = model.clone();
-        runs.push((
-            name.to_string(),
-            hexa_sim::run_lockstep(&sc, |_| {})?.metrics,
-        ));
+    let seeds: Vec<u64> = if seeds.is_empty() {
+        vec![base.spec.run.seed]
+    } else {
+        seeds.to_vec()
+    };
+    let mut controllers: Vec<(String, VehicleModel)> = vec![(
+        format!("own ({})", base.controller_model.name),
+        base.controller_model.clone(),
+    )];
+    controllers.extend(models.iter().map(|(n, m)| (n.to_string(), m.clone())));
+    // metrics[model][seed]
+    let mut metrics: Vec<Vec<hexa_sim::Metrics>> = vec![Vec::new(); controllers.len()];
+    for &seed in &seeds {
+        for (i, (_, model)) in controllers.iter().enumerate() {
+            let mut sc = base.clone();
+            sc.spec.run.seed = seed;
+            sc.controller_model = model.clone();
+            metrics[i].push(hexa_sim::run_lockstep(&sc, |_| {})?.metrics);
+        }
     }
+    let seed_list: Vec<String> = seeds.iter().map(u64::to_string).collect();
     let mut s = format!(
-        "closed loop: {} ({}), NMPC on each model\n  {:<22}{:>11}{:>11}{:>15}{:>11}{:>10}{:>10}{:>11}{:>11}\n",
+        "closed loop: {} ({}), NMPC on each model, seed {}\n  {:<22}{:>11}{:>9}{:>11}{:>15}{:>11}{:>10}{:>10}{:>11}\n",
         base.spec.name,
         path.display(),
+        seed_list.join(", "),
         "controller model",
         "rmse [m]",
+        "± sd",
         "vs own",
         "max err [m]",
         "clear [m]",
         "viol.",
         "fallback",
-        "p50 [ms]",
         "p99 [ms]"
     );
-    let rmse0 = runs[0].1.rmse_pos_m;
-    for (name, m) in &runs {
+    let n = seeds.len() as f64;
+    for (i, (name, _)) in controllers.iter().enumerate() {
+        let ms = &metrics[i];
+        let rmse: Vec<f64> = ms.iter().map(|m| m.rmse_pos_m).collect();
+        let mean = rmse.iter().sum::<f64>() / n;
+        let sd = (rmse.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+        // Mean over seeds of the per-seed ratio to the own model.
+        let ratio = ms
+            .iter()
+            .zip(&metrics[0])
+            .map(|(m, o)| m.rmse_pos_m / o.rmse_pos_m)
+            .sum::<f64>()
+            / n;
+        let max_err = ms.iter().map(|m| m.max_pos_err_m).fold(0.0, f64::max);
+        let clear = ms
+            .iter()
+            .filter_map(|m| m.min_clearance_m)
+            .reduce(f64::min)
+            .map_or("—".to_string(), |c| format!("{c:.3}"));
+        let viol: u64 = ms.iter().map(|m| m.safety_violations).sum();
+        let fallback: u64 = ms.iter().map(|m| m.fallback_ticks).sum();
+        let p99 = ms.iter().map(|m| m.solve_ms.p99).fold(0.0, f64::max);
         let _ = writeln!(
             s,
-            "  {name:<22}{:>11.4}{:>10.1}%{:>15.4}{:>11}{:>10}{:>10}{:>11.2}{:>11.2}",
-            m.rmse_pos_m,
-            100.0 * (m.rmse_pos_m / rmse0 - 1.0),
-            m.max_pos_err_m,
-            m.min_clearance_m
-                .map_or("—".to_string(), |c| format!("{c:.3}")),
-            m.safety_violations,
-            m.fallback_ticks,
-            m.solve_ms.p50,
-            m.solve_ms.p99
+            "  {name:<22}{mean:>11.4}{sd:>9.4}{:>10.1}%{max_err:>15.4}{clear:>11}{viol:>10}{fallback:>10}{p99:>11.2}",
+            100.0 * (ratio - 1.0),
         );
+    }
+    if seeds.len() > 1 {
+        s.push_str("  (rmse: mean and sd over the seeds; vs own: mean per-seed ratio; max err, clearance, p99: worst; violations, fallback: total)\n");
     }
     Ok(s)
 }
@@ -554,7 +585,7 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
         );
     }
     if let Some(path) = &args.fly {
-        println!("\n{}", fly(path, &models)?);
+        println!("\n{}", fly(path, &models, &args.fly_seeds)?);
     }
     if let Some(dir) = &args.plot {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

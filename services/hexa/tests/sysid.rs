@@ -78,6 +78,8 @@ fn excite_identify_validate_and_fly_from_the_command_line() {
         s(&series),
         "--fly",
         "deploy/scenarios/clear.toml",
+        "--fly-seeds",
+        "1,2",
         "--plot",
         s(&dir),
     ]);
@@ -95,6 +97,7 @@ fn excite_identify_validate_and_fly_from_the_command_line() {
         "ISE",
         "lower ISE",
         "closed loop",
+        "seed 1, 2",
     ] {
         assert!(stdout.contains(needle), "{needle}: {stdout}");
     }
