@@ -271,7 +271,7 @@ pub fn identify_dmdc(data: &Dataset, options: &DmdcOptions) -> Result<DmdcFit, S
         singular_values: s,
         rank,
         noise_std,
-        snapshots: m,
+        snapshots: if options.instrument { m - 1 } else { m },
         options: *options,
     })
 }
