@@ -31,6 +31,8 @@ struct Recovery {
     killed_s: f64,
     /// Simulated seconds from the restarted service's `ready` to normal operation.
     back_s: f64,
+    /// Simulated seconds from the kill to normal operation (the whole outage, restart included).
+    outage_s: f64,
 }
 
 struct SoakReport {
@@ -42,6 +44,12 @@ struct SoakReport {
     min_clearance: f64,
     violations: usize,
     failsafe_episodes: usize,
+    /// Failsafe episodes: (start, end) in simulated time.
+    failsafe: Vec<(f64, f64)>,
+    /// Simulated times of the samples closer than r_safe.
+    violation_times: Vec<f64>,
+    /// Ticks whose state the controller refused (stale: it fell behind).
+    refused: usize,
 }
 
 /// A seeded stream (SplitMix64) for the kill schedule.
@@ -92,12 +100,8 @@ fn back_to_normal(obs: &Observer, victim: &str, ready_ns: u64) -> f64 {
                 .last()
                 .map(|t| t.stamp_s)
         }),
-        // The logger is back when its heartbeat is.
-        _ => obs.wait_for("the restarted logger's heartbeat", GUARD, |s| {
-            s.health_of(ServiceKind::Logger)
-                .find(|h| h.wall_ns > ready_ns)
-                .map(|_| s.now_s())
-        }),
+        // The logger: measured from its new file at the end (its heartbeat is once a second).
+        _ => obs.with(Seen::now_s),
     }
 }
 
@@ -151,6 +155,7 @@ fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
                 victim,
                 killed_s,
                 back_s: back - ready_s,
+                outage_s: back - killed_s,
             });
             next_kill =
                 Instant::now() + Duration::from_secs_f64(rng.uniform(o.every_s.0, o.every_s.1));
@@ -166,10 +171,59 @@ fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
     let seen = obs.finish();
     let scenario = hexa_scenario::Scenario::load(&scenario_path).expect("scenario");
     let (min_clearance, violations) = clearance(&scenario, &seen.true_state);
-    let failsafe_episodes = seen
+    // Entries into the failsafe (heartbeats repeat the state once a second).
+    let failsafe: Vec<bool> = seen
         .health_of(ServiceKind::PlantSim)
-        .filter(|h| h.state().is_ok_and(|s| s == HealthState::Failsafe))
+        .map(|h| h.state().is_ok_and(|s| s == HealthState::Failsafe))
+        .collect();
+    let failsafe_episodes = failsafe.windows(2).filter(|w| !w[0] && w[1]).count();
+    let mut episodes = Vec::new();
+    let mut start = None;
+    for h in seen.health_of(ServiceKind::PlantSim) {
+        let fs = h.state().is_ok_and(|s| s == HealthState::Failsafe);
+        match (fs, start) {
+            (true, None) => start = Some(h.stamp_s),
+            (false, Some(t0)) => {
+                episodes.push((t0, h.stamp_s));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    let r_safe = scenario.spec.controller.nmpc.safety_radius_m;
+    let mut obstacles = Vec::new();
+    let violation_times: Vec<f64> = seen
+        .true_state
+        .iter()
+        .filter(|x| {
+            hexa_sim::obstacles_at(&scenario, x.stamp_s, &mut obstacles);
+            obstacles.iter().any(|o| {
+                let d = (0..3)
+                    .map(|k| (x.x[k] - o.position[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                d - o.radius < r_safe
+            })
+        })
+        .map(|x| x.stamp_s)
+        .collect();
+    let refused = seen
+        .telemetry
+        .iter()
+        .filter(|t| t.outcome == hexa_msgs::SolveOutcome::StateRefused.code())
         .count();
+    // The logger's outage: from its kill to the first true state in its next file.
+    let mut logger_kills = recoveries.iter_mut().filter(|x| x.victim == "logger");
+    for f in log_files.iter().skip(1) {
+        let Some(k) = logger_kills.next() else { break };
+        if let Some(first) = hexa_log::read_log(f)
+            .ok()
+            .and_then(|l| l.true_state.first().copied())
+        {
+            k.outage_s = first.stamp_s - k.killed_s;
+            k.back_s = f64::NAN;
+        }
+    }
     SoakReport {
         recoveries,
         rss,
@@ -179,6 +233,9 @@ fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
         min_clearance,
         violations,
         failsafe_episodes,
+        failsafe: episodes,
+        violation_times,
+        refused,
     }
 }
 
@@ -204,26 +261,31 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
         "SOAK {tag}: plant-sim (never killed) RSS first {first} kB, last {last} kB, max {max} kB"
     );
     for victim in ["controller", "obstacle-gen", "logger"] {
-        let v: Vec<f64> = r
-            .recoveries
-            .iter()
-            .filter(|x| x.victim == victim)
-            .map(|x| x.back_s)
-            .collect();
-        if v.is_empty() {
+        let kills: Vec<&Recovery> = r.recoveries.iter().filter(|x| x.victim == victim).collect();
+        if kills.is_empty() {
             continue;
         }
+        let v: Vec<f64> = kills.iter().map(|x| x.back_s).collect();
         let max = v.iter().copied().fold(f64::MIN, f64::max);
         let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let outage = kills.iter().map(|x| x.outage_s).fold(f64::MIN, f64::max);
+        if victim == "logger" {
+            let mean = kills.iter().map(|x| x.outage_s).sum::<f64>() / kills.len() as f64;
+            eprintln!(
+                "SOAK {tag}: logger killed {} times; kill to the first message in its new file: mean {mean:.3} s, max {outage:.3} s (simulated)",
+                kills.len()
+            );
+            continue;
+        }
         eprintln!(
-            "SOAK {tag}: {victim} killed {} times; back to normal after ready: mean {mean:.3} s, max {max:.3} s (simulated)",
+            "SOAK {tag}: {victim} killed {} times; back to normal after ready: mean {mean:.3} s, max {max:.3} s; kill to normal max {outage:.3} s (simulated)",
             v.len()
         );
     }
     for x in &r.recoveries {
         eprintln!(
-            "  kill {:<12} at t={:7.1}  back {:.3} s",
-            x.victim, x.killed_s, x.back_s
+            "  kill {:<12} at t={:7.1}  back {:.3} s after ready, {:.3} s after the kill",
+            x.victim, x.killed_s, x.back_s, x.outage_s
         );
     }
     let names = [
@@ -263,6 +325,28 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
     eprintln!(
         "SOAK {tag}: plant failsafe episodes {}, min clearance {:.3} m, safety violations {} samples, services not exiting 0: {:?}",
         r.failsafe_episodes, r.min_clearance, r.violations, r.failed
+    );
+    let eps: Vec<String> = r
+        .failsafe
+        .iter()
+        .map(|(a, b)| format!("{a:.1}-{b:.1}"))
+        .collect();
+    eprintln!("SOAK {tag}: failsafe episodes (t): {}", eps.join(" "));
+    let mut spans: Vec<(f64, f64)> = Vec::new();
+    for &t in &r.violation_times {
+        match spans.last_mut() {
+            Some(s) if t - s.1 < 0.5 => s.1 = t,
+            _ => spans.push((t, t)),
+        }
+    }
+    let spans: Vec<String> = spans
+        .iter()
+        .map(|(a, b)| format!("{a:.2}-{b:.2}"))
+        .collect();
+    eprintln!(
+        "SOAK {tag}: closer than r_safe at (t): {}; stale states refused {}",
+        spans.join(" "),
+        r.refused
     );
     missing
 }
