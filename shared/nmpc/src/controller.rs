@@ -6,6 +6,7 @@ use crate::obstacles::{ObstacleEstimate, select_nearest};
 use crate::ocp_qp::{OcpQp, OcpQpDims, OcpQpSolution, QpBackend, SoftRow};
 use crate::outcome::{CommandMode, Telemetry, TickOutcome};
 use crate::plan::{Plan, project_inputs};
+use crate::riccati::RiccatiBackend;
 use crate::settings::{NmpcSettings, QpBackendKind, SettingsError};
 use hexa_model::{
     Disturbance, Input, InputJacobian, NU, NX, Rk4, State, StateJacobian, VehicleModel,
@@ -114,6 +115,7 @@ impl Nmpc {
     pub fn new(model: VehicleModel, settings: NmpcSettings) -> Result<Self, BuildError> {
         Self::with_backend(model, settings, |dims, qp| match qp.backend {
             QpBackendKind::Clarabel => Box::new(ClarabelBackend::new(dims, qp)),
+            QpBackendKind::Riccati => Box::new(RiccatiBackend::new(dims, qp)),
         })
     }
 

@@ -1,4 +1,5 @@
-//! The paper's nonlinear MPC (eqs. 38–45, Table 5), solved by SQP with Clarabel QPs.
+//! The paper's nonlinear MPC (eqs. 38–45, Table 5), solved by SQP with Clarabel or Riccati
+//! interior-point QPs.
 //!
 //! **Problem.** Direct multiple shooting over `N` samples of `t_s`:
 //! ```text
@@ -34,6 +35,7 @@ pub mod obstacles;
 pub mod ocp_qp;
 mod outcome;
 mod plan;
+mod riccati;
 mod settings;
 
 pub use clarabel_backend::ClarabelBackend;
@@ -44,4 +46,5 @@ pub use estimator::{EstimatorSettings, GroupStd, StateEstimator};
 pub use obstacles::ObstacleEstimate;
 pub use outcome::{CommandMode, Telemetry, TickOutcome};
 pub use plan::{Plan, project_inputs};
+pub use riccati::RiccatiBackend;
 pub use settings::{NmpcSettings, QpBackendKind, QpSettings, SettingsError};

@@ -11,6 +11,8 @@ pub enum QpBackendKind {
     /// Clarabel's sparse interior-point method on the whole KKT system.
     #[default]
     Clarabel,
+    /// The structure-exploiting interior-point method: one Riccati recursion per Newton step.
+    Riccati,
 }
 
 /// Settings of the QP solver.

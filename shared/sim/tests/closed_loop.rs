@@ -1,7 +1,9 @@
 //! The paper's scenario flown in lockstep: zero safety violations, zero solver failures, the
-//! tracking bar, and the same trajectory bit for bit on a second run (determinism).
+//! tracking bar, and the same trajectory bit for bit on a second run (determinism) — with
+//! each QP backend (`_clarabel` / `_riccati` variants of the closed-loop tests).
 //! Asserted on correctness only — solve times are measured by the benchmark, not here.
 
+use hexa_nmpc::QpBackendKind;
 use hexa_scenario::Scenario;
 use hexa_sim::run_lockstep;
 use std::path::PathBuf;
@@ -13,12 +15,38 @@ fn scenario(name: &str) -> Scenario {
     Scenario::load(&path).expect("scenario loads")
 }
 
+fn scenario_with(name: &str, backend: QpBackendKind) -> Scenario {
+    let mut s = scenario(name);
+    s.spec.controller.nmpc.qp.backend = backend;
+    s
+}
+
 #[test]
-fn paper_sim_lockstep_is_safe_deterministic_and_tracks() {
-    let s = scenario("paper-sim.toml");
+fn paper_sim_lockstep_is_safe_deterministic_and_tracks_clarabel() {
+    paper_sim_lockstep_is_safe_deterministic_and_tracks(QpBackendKind::Clarabel);
+}
+
+#[test]
+fn paper_sim_lockstep_is_safe_deterministic_and_tracks_riccati() {
+    paper_sim_lockstep_is_safe_deterministic_and_tracks(QpBackendKind::Riccati);
+}
+
+#[test]
+fn clear_and_noise_only_meet_their_tracking_bars_clarabel() {
+    clear_and_noise_only_meet_their_tracking_bars(QpBackendKind::Clarabel);
+}
+
+#[test]
+fn clear_and_noise_only_meet_their_tracking_bars_riccati() {
+    clear_and_noise_only_meet_their_tracking_bars(QpBackendKind::Riccati);
+}
+
+fn paper_sim_lockstep_is_safe_deterministic_and_tracks(backend: QpBackendKind) {
+    let s = scenario_with("paper-sim.toml", backend);
     let a = run_lockstep(&s, |_| {}).expect("runs");
     let m = &a.metrics;
     assert_eq!(m.ticks, 1000);
+    println!("{backend:?}: {}", m.summary());
     assert_eq!(m.safety_violations, 0, "{}", m.summary());
     assert_eq!(m.solver_failures, 0, "{}", m.summary());
     assert_eq!(m.rejected_states, 0);
@@ -37,14 +65,13 @@ fn paper_sim_lockstep_is_safe_deterministic_and_tracks() {
     );
 }
 
-#[test]
-fn clear_and_noise_only_meet_their_tracking_bars() {
-    let clear = run_lockstep(&scenario("clear.toml"), |_| {})
+fn clear_and_noise_only_meet_their_tracking_bars(backend: QpBackendKind) {
+    let clear = run_lockstep(&scenario_with("clear.toml", backend), |_| {})
         .expect("runs")
         .metrics;
     assert!(clear.rmse_pos_m <= 0.002, "{}", clear.summary());
     assert_eq!(clear.min_clearance_m, None);
-    let noisy = run_lockstep(&scenario("paper-noise.toml"), |_| {})
+    let noisy = run_lockstep(&scenario_with("paper-noise.toml", backend), |_| {})
         .expect("runs")
         .metrics;
     assert!(noisy.rmse_pos_m <= 0.05, "{}", noisy.summary());

@@ -1,0 +1,297 @@
+//! The Newton step of the interior-point method as an equality-constrained LQ problem, solved
+//! by a backward Riccati recursion and a forward substitution on fixed-size blocks.
+//!
+//! The value function of stage `k` is a quadratic in the augmented state `zₖ = (xₖ, vₖ)` with
+//! `vₖ = uₖ₋₁` (the previous input, so the rate rows' barrier coupling of `uₖ` and `uₖ₋₁` is a
+//! stage term):
+//! ```text
+//! Vₖ(z) = ½ zᵀ Pₖ z + pₖᵀ z,   Pₖ = [Pxx Pxv; Pvx Pvv]   (8×8, 8×4, 4×4 blocks)
+//! ```
+//! Stage `k` has the Hessian `Qx` on `x`, `diag(ru)` on `u` and `½ (u − v)ᵀ diag(dv) (u − v)`
+//! on `(u, v)` (the rate rows' barrier), and
+//! `zₖ₊₁ = (Aₖxₖ + Bₖuₖ + ĉₖ, uₖ)`. Linear terms on `v` are carried on `uₖ₋₁` instead (any split
+//! between the two copies of one variable gives the same step). With `M = Pxx B + Pxv`:
+//! ```text
+//! Huu = diag(ru + dv) + Bᵀ M + Pxvᵀ B + Pvv = L Lᵀ       Hux = Mᵀ A      Huv = −diag(dv)
+//! W = L⁻¹ [Hux Huv]                                     w = L⁻¹ (gu + Bᵀ(Pxx ĉ + px) + Pxvᵀ ĉ + pv)
+//! Pₖ = [Qx + Aᵀ Pxx A, 0; 0, diag(dv)] − Wᵀ W            pₖ = [gx + Aᵀ(Pxx ĉ + px); 0] − Wᵀ w
+//! Δuₖ = −L⁻ᵀ (W zₖ + w),   Δyₖ = −(Pxx Δxₖ₊₁ + Pxv Δvₖ₊₁ + px)   (costate of the dynamics row)
+//! ```
+//! (`Pvv` is evaluated as `diag(dv) Huu⁻¹ (Huu − diag(dv))`, which equals
+//! `diag(dv) − WvᵀWv` without its cancellation.) The matrix pass depends only on the barrier weights, so the predictor and the corrector share it; each
+//! right-hand side costs one vector pass.
+
+use hexa_model::{Input, InputJacobian, NU, NX, State, StateJacobian};
+use nalgebra::SMatrix;
+
+type Mat4 = SMatrix<f64, NU, NU>;
+type Mat48 = SMatrix<f64, NU, NX>;
+type Mat84 = SMatrix<f64, NX, NU>;
+type Mat8 = SMatrix<f64, NX, NX>;
+
+/// The Hessian of one stage's Newton subproblem (barrier terms included).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct StageHessian {
+    /// State block `Qx` (diagonal cost plus the soft rows' `σ g gᵀ`).
+    pub qx: Mat8,
+    /// Input diagonal: cost and box barriers of this stage (the rate barriers are `dv`, kept
+    /// apart so `Huu − diag(dv)` needs no subtraction).
+    pub ru: Input,
+    /// Rate barrier weights coupling `uₖ` with `uₖ₋₁` (zero at stage 0, where `u₋₁` is data).
+    pub dv: Input,
+}
+
+impl StageHessian {
+    pub(super) fn zero() -> Self {
+        Self {
+            qx: Mat8::zeros(),
+            ru: Input::zeros(),
+            dv: Input::zeros(),
+        }
+    }
+}
+
+/// The gradient and the dynamics offset of one Newton subproblem.
+pub(super) struct Rhs<'a> {
+    /// Gradient on `x₀..x_N` (`x₀` unused: it is fixed).
+    pub gx: &'a [State],
+    /// Gradient on `u₀..u_{N−1}`.
+    pub gu: &'a [Input],
+    /// `Δxₖ₊₁ = AΔxₖ + BΔuₖ + ĉₖ`.
+    pub chat: &'a [State],
+}
+
+/// Where a Newton direction is written.
+pub(super) struct Step<'a> {
+    /// `Δx₀..Δx_N` (`Δx₀` is read: the fixed initial offset).
+    pub dx: &'a mut [State],
+    /// `Δu₀..Δu_{N−1}`.
+    pub du: &'a mut [Input],
+    /// `Δy₀..Δy_{N−1}`, the dynamics multipliers' step.
+    pub dy: &'a mut [State],
+}
+
+/// The factorisation was not positive definite at this stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct NotPositiveDefinite {
+    /// The stage `k`.
+    pub stage: usize,
+}
+
+/// Preallocated factors of the Riccati recursion for a horizon `N`.
+pub(super) struct Riccati {
+    l: Vec<Mat4>,
+    wx: Vec<Mat48>,
+    wv: Vec<Mat4>,
+    pxx: Vec<Mat8>,
+    pxv: Vec<Mat84>,
+    px: Vec<State>,
+    pv: Vec<Input>,
+    w: Vec<Input>,
+    pvv: Vec<Mat4>,
+}
+
+impl Riccati {
+    pub(super) fn new(n: usize) -> Self {
+        Self {
+            l: vec![Mat4::zeros(); n],
+            wx: vec![Mat48::zeros(); n],
+            wv: vec![Mat4::zeros(); n],
+            pxx: vec![Mat8::zeros(); n + 1],
+            pxv: vec![Mat84::zeros(); n + 1],
+            px: vec![State::zeros(); n + 1],
+            pv: vec![Input::zeros(); n + 1],
+            w: vec![Input::zeros(); n],
+            pvv: vec![Mat4::zeros(); n + 1],
+        }
+    }
+
+    /// The matrix pass: `L`, `W` and `P` for every stage.
+    pub(super) fn factorise(
+        &mut self,
+        a: &[StateJacobian],
+        b: &[InputJacobian],
+        h: &[StageHessian],
+    ) -> Result<(), NotPositiveDefinite> {
+        let n = self.l.len();
+        self.pxx[n] = h[n].qx;
+        self.pxv[n] = Mat84::zeros();
+        self.pvv[n] = Mat4::zeros();
+        for k in (0..n).rev() {
+            let (pxx, pxv, pvv) = (&self.pxx[k + 1], &self.pxv[k + 1], &self.pvv[k + 1]);
+            let bk = &b[k];
+            let ak = &a[k];
+            let m = pxx * bk + pxv;
+            // `rest` is Huu without the rate rows' barrier `diag(dv)` (for `Pvv` below).
+            let mut rest = bk.tr_mul(&m) + pxv.tr_mul(bk) + pvv;
+            for i in 0..NU {
+                rest[(i, i)] += h[k].ru[i];
+            }
+            let mut huu = rest;
+            for i in 0..NU {
+                huu[(i, i)] += h[k].dv[i];
+            }
+            let l = cholesky(&huu).ok_or(NotPositiveDefinite { stage: k })?;
+            let hux = m.tr_mul(ak);
+            let wx = solve_lower(&l, &hux);
+            let mut huv = Mat4::zeros();
+            for i in 0..NU {
+                huv[(i, i)] = -h[k].dv[i];
+            }
+            let wv = solve_lower(&l, &huv);
+            if k > 0 {
+                let pa = pxx * ak;
+                let mut new_pxx = h[k].qx + ak.tr_mul(&pa) - wx.tr_mul(&wx);
+                symmetrise(&mut new_pxx);
+                let new_pxv = -wx.tr_mul(&wv);
+                // diag(dv) − WvᵀWv = D − D Huu⁻¹ D cancels catastrophically once a rate row is
+                // active (D ≫ rest); the same matrix as D Huu⁻¹ (Huu − D) does not.
+                let mut new_pvv = solve_spd(&l, &rest);
+                for i in 0..NU {
+                    for j in 0..NU {
+                        new_pvv[(i, j)] *= h[k].dv[i];
+                    }
+                }
+                symmetrise(&mut new_pvv);
+                self.pxx[k] = new_pxx;
+                self.pxv[k] = new_pxv;
+                self.pvv[k] = new_pvv;
+            }
+            self.l[k] = l;
+            self.wx[k] = wx;
+            self.wv[k] = wv;
+        }
+        Ok(())
+    }
+
+    /// The vector pass and the forward substitution for one right-hand side.
+    pub(super) fn solve(
+        &mut self,
+        a: &[StateJacobian],
+        b: &[InputJacobian],
+        rhs: &Rhs<'_>,
+        step: &mut Step<'_>,
+    ) {
+        let n = self.l.len();
+        self.px[n] = rhs.gx[n];
+        self.pv[n] = Input::zeros();
+        for k in (0..n).rev() {
+            let (pxx, pxv) = (&self.pxx[k + 1], &self.pxv[k + 1]);
+            let chat = &rhs.chat[k];
+            let pc = pxx * chat + self.px[k + 1];
+            let hu = rhs.gu[k] + b[k].tr_mul(&pc) + pxv.tr_mul(chat) + self.pv[k + 1];
+            let w = forward_vec(&self.l[k], &hu);
+            if k > 0 {
+                self.px[k] = rhs.gx[k] + a[k].tr_mul(&pc) - self.wx[k].tr_mul(&w);
+                self.pv[k] = -self.wv[k].tr_mul(&w);
+            }
+            self.w[k] = w;
+        }
+        let mut dv = Input::zeros();
+        for k in 0..n {
+            let dx = step.dx[k];
+            let v = self.wx[k] * dx + self.wv[k] * dv + self.w[k];
+            let du = backward_vec(&self.l[k], &v).scale(-1.0);
+            let next = a[k] * dx + b[k] * du + rhs.chat[k];
+            step.du[k] = du;
+            step.dx[k + 1] = next;
+            step.dy[k] = -(self.pxx[k + 1] * next + self.pxv[k + 1] * du + self.px[k + 1]);
+            dv = du;
+        }
+    }
+}
+
+fn symmetrise<const D: usize>(m: &mut SMatrix<f64, D, D>) {
+    for i in 0..D {
+        for j in 0..i {
+            let v = 0.5 * (m[(i, j)] + m[(j, i)]);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+}
+
+/// Lower Cholesky factor of a symmetric 4×4 matrix, or `None` when a pivot is not positive.
+fn cholesky(a: &Mat4) -> Option<Mat4> {
+    let mut l = Mat4::zeros();
+    for j in 0..NU {
+        let mut d = a[(j, j)];
+        for p in 0..j {
+            d -= l[(j, p)] * l[(j, p)];
+        }
+        if !d.is_finite() || d <= 0.0 {
+            return None;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..NU {
+            let mut v = a[(i, j)];
+            for p in 0..j {
+                v -= l[(i, p)] * l[(j, p)];
+            }
+            l[(i, j)] = v / d;
+        }
+    }
+    Some(l)
+}
+
+/// `X = L⁻¹ B` for lower-triangular `L`.
+fn solve_lower<const C: usize>(l: &Mat4, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
+    let mut x = *b;
+    for c in 0..C {
+        for i in 0..NU {
+            let mut v = x[(i, c)];
+            for p in 0..i {
+                v -= l[(i, p)] * x[(p, c)];
+            }
+            x[(i, c)] = v / l[(i, i)];
+        }
+    }
+    x
+}
+
+/// `X = (L Lᵀ)⁻¹ B`.
+fn solve_spd(l: &Mat4, b: &Mat4) -> Mat4 {
+    let mut x = solve_lower(l, b);
+    for c in 0..NU {
+        let col = backward_vec(l, &x.column(c).into_owned());
+        x.set_column(c, &col);
+    }
+    x
+}
+
+/// `L⁻¹ v`.
+fn forward_vec(l: &Mat4, v: &Input) -> Input {
+    solve_lower(l, v)
+}
+
+/// `L⁻ᵀ v`.
+fn backward_vec(l: &Mat4, v: &Input) -> Input {
+    let mut x = *v;
+    for i in (0..NU).rev() {
+        let mut s = x[i];
+        for p in i + 1..NU {
+            s -= l[(p, i)] * x[p];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_reproduces_the_matrix_and_refuses_indefinite_ones() {
+        let m = Mat4::from_fn(|i, j| if i == j { 4.0 + i as f64 } else { 0.5 });
+        let l = cholesky(&m).expect("positive definite");
+        assert!((l * l.transpose() - m).amax() < 1e-14);
+        let v = Input::new(1.0, -2.0, 0.5, 3.0);
+        let x = backward_vec(&l, &forward_vec(&l, &v));
+        assert!((m * x - v).amax() < 1e-13);
+        let mut bad = m;
+        bad[(2, 2)] = -1.0;
+        assert!(cholesky(&bad).is_none());
+    }
+}
