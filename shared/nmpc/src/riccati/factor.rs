@@ -80,7 +80,7 @@ pub(super) struct NotPositiveDefinite {
 
 /// Preallocated factors of the Riccati recursion for a horizon `N`.
 pub(super) struct Riccati {
-    l: Vec<Mat4>,
+    l: Vec<Chol4>,
     wx: Vec<Mat48>,
     wv: Vec<Mat4>,
     pxx: Vec<Mat8>,
@@ -94,7 +94,7 @@ pub(super) struct Riccati {
 impl Riccati {
     pub(super) fn new(n: usize) -> Self {
         Self {
-            l: vec![Mat4::zeros(); n],
+            l: vec![Chol4::zeros(); n],
             wx: vec![Mat48::zeros(); n],
             wv: vec![Mat4::zeros(); n],
             pxx: vec![Mat8::zeros(); n + 1],
@@ -131,14 +131,14 @@ impl Riccati {
             for i in 0..NU {
                 huu[(i, i)] += h[k].dv[i];
             }
-            let l = cholesky(&huu).ok_or(NotPositiveDefinite { stage: k })?;
+            let l = Chol4::new(&huu).ok_or(NotPositiveDefinite { stage: k })?;
             let hux = m.tr_mul(ak);
-            let wx = solve_lower(&l, &hux);
+            let wx = l.solve_lower(&hux);
             let mut huv = Mat4::zeros();
             for i in 0..NU {
                 huv[(i, i)] = -h[k].dv[i];
             }
-            let wv = solve_lower(&l, &huv);
+            let wv = l.solve_lower(&huv);
             if k > 0 {
                 let pa = pxx * ak;
                 let mut new_pxx = h[k].qx + ak.tr_mul(&pa) - wx.tr_mul(&wx);
@@ -146,7 +146,7 @@ impl Riccati {
                 let new_pxv = -wx.tr_mul(&wv);
                 // diag(dv) − WvᵀWv = D − D Huu⁻¹ D cancels catastrophically once a rate row is
                 // active (D ≫ rest); the same matrix as D Huu⁻¹ (Huu − D) does not.
-                let mut new_pvv = solve_spd(&l, &rest);
+                let mut new_pvv = l.solve(&rest);
                 for i in 0..NU {
                     for j in 0..NU {
                         new_pvv[(i, j)] *= h[k].dv[i];
@@ -180,7 +180,7 @@ impl Riccati {
             let chat = &rhs.chat[k];
             let pc = pxx * chat + self.px[k + 1];
             let hu = rhs.gu[k] + b[k].tr_mul(&pc) + pxv.tr_mul(chat) + self.pv[k + 1];
-            let w = forward_vec(&self.l[k], &hu);
+            let w = self.l[k].solve_lower(&hu);
             if k > 0 {
                 self.px[k] = rhs.gx[k] + a[k].tr_mul(&pc) - self.wx[k].tr_mul(&w);
                 self.pv[k] = -self.wv[k].tr_mul(&w);
@@ -191,7 +191,7 @@ impl Riccati {
         for k in 0..n {
             let dx = step.dx[k];
             let v = self.wx[k] * dx + self.wv[k] * dv + self.w[k];
-            let du = backward_vec(&self.l[k], &v).scale(-1.0);
+            let du = -self.l[k].solve_upper(&v);
             let next = a[k] * dx + b[k] * du + rhs.chat[k];
             step.du[k] = du;
             step.dx[k + 1] = next;
@@ -211,71 +211,85 @@ fn symmetrise<const D: usize>(m: &mut SMatrix<f64, D, D>) {
     }
 }
 
-/// Lower Cholesky factor of a symmetric 4×4 matrix, or `None` when a pivot is not positive.
-fn cholesky(a: &Mat4) -> Option<Mat4> {
-    let mut l = Mat4::zeros();
-    for j in 0..NU {
-        let mut d = a[(j, j)];
-        for p in 0..j {
-            d -= l[(j, p)] * l[(j, p)];
+/// A lower Cholesky factor `L` with the inverses of its diagonal (the triangular solves then
+/// multiply instead of divide).
+#[derive(Debug, Clone, Copy)]
+struct Chol4 {
+    l: Mat4,
+    inv_diag: Input,
+}
+
+impl Chol4 {
+    fn zeros() -> Self {
+        Self {
+            l: Mat4::zeros(),
+            inv_diag: Input::zeros(),
         }
-        if !d.is_finite() || d <= 0.0 {
-            return None;
-        }
-        let d = d.sqrt();
-        l[(j, j)] = d;
-        for i in j + 1..NU {
-            let mut v = a[(i, j)];
+    }
+
+    /// The factor of a symmetric 4×4 matrix, or `None` when a pivot is not positive.
+    fn new(a: &Mat4) -> Option<Self> {
+        let mut l = Mat4::zeros();
+        let mut inv_diag = Input::zeros();
+        for j in 0..NU {
+            let mut d = a[(j, j)];
             for p in 0..j {
-                v -= l[(i, p)] * l[(j, p)];
+                d -= l[(j, p)] * l[(j, p)];
             }
-            l[(i, j)] = v / d;
-        }
-    }
-    Some(l)
-}
-
-/// `X = L⁻¹ B` for lower-triangular `L`.
-fn solve_lower<const C: usize>(l: &Mat4, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
-    let mut x = *b;
-    for c in 0..C {
-        for i in 0..NU {
-            let mut v = x[(i, c)];
-            for p in 0..i {
-                v -= l[(i, p)] * x[(p, c)];
+            if !d.is_finite() || d <= 0.0 {
+                return None;
             }
-            x[(i, c)] = v / l[(i, i)];
+            let d = d.sqrt();
+            let inv = 1.0 / d;
+            l[(j, j)] = d;
+            inv_diag[j] = inv;
+            for i in j + 1..NU {
+                let mut v = a[(i, j)];
+                for p in 0..j {
+                    v -= l[(i, p)] * l[(j, p)];
+                }
+                l[(i, j)] = v * inv;
+            }
         }
+        Some(Self { l, inv_diag })
     }
-    x
-}
 
-/// `X = (L Lᵀ)⁻¹ B`.
-fn solve_spd(l: &Mat4, b: &Mat4) -> Mat4 {
-    let mut x = solve_lower(l, b);
-    for c in 0..NU {
-        let col = backward_vec(l, &x.column(c).into_owned());
-        x.set_column(c, &col);
-    }
-    x
-}
-
-/// `L⁻¹ v`.
-fn forward_vec(l: &Mat4, v: &Input) -> Input {
-    solve_lower(l, v)
-}
-
-/// `L⁻ᵀ v`.
-fn backward_vec(l: &Mat4, v: &Input) -> Input {
-    let mut x = *v;
-    for i in (0..NU).rev() {
-        let mut s = x[i];
-        for p in i + 1..NU {
-            s -= l[(p, i)] * x[p];
+    /// `X = L⁻¹ B`.
+    fn solve_lower<const C: usize>(&self, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
+        let l = &self.l;
+        let mut x = *b;
+        for c in 0..C {
+            for i in 0..NU {
+                let mut v = x[(i, c)];
+                for p in 0..i {
+                    v -= l[(i, p)] * x[(p, c)];
+                }
+                x[(i, c)] = v * self.inv_diag[i];
+            }
         }
-        x[i] = s / l[(i, i)];
+        x
     }
-    x
+
+    /// `X = L⁻ᵀ B`.
+    fn solve_upper<const C: usize>(&self, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
+        let l = &self.l;
+        let mut x = *b;
+        for c in 0..C {
+            for i in (0..NU).rev() {
+                let mut v = x[(i, c)];
+                for p in i + 1..NU {
+                    v -= l[(p, i)] * x[(p, c)];
+                }
+                x[(i, c)] = v * self.inv_diag[i];
+            }
+        }
+        x
+    }
+
+    /// `X = (L Lᵀ)⁻¹ B`.
+    fn solve<const C: usize>(&self, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
+        self.solve_upper(&self.solve_lower(b))
+    }
 }
 
 #[cfg(test)]
@@ -285,13 +299,14 @@ mod tests {
     #[test]
     fn cholesky_reproduces_the_matrix_and_refuses_indefinite_ones() {
         let m = Mat4::from_fn(|i, j| if i == j { 4.0 + i as f64 } else { 0.5 });
-        let l = cholesky(&m).expect("positive definite");
-        assert!((l * l.transpose() - m).amax() < 1e-14);
+        let c = Chol4::new(&m).expect("positive definite");
+        assert!((c.l * c.l.transpose() - m).amax() < 1e-14);
         let v = Input::new(1.0, -2.0, 0.5, 3.0);
-        let x = backward_vec(&l, &forward_vec(&l, &v));
-        assert!((m * x - v).amax() < 1e-13);
+        assert!((m * c.solve(&v) - v).amax() < 1e-13);
+        assert!((c.l * c.solve_lower(&v) - v).amax() < 1e-13);
+        assert!((c.l.transpose() * c.solve_upper(&v) - v).amax() < 1e-13);
         let mut bad = m;
         bad[(2, 2)] = -1.0;
-        assert!(cholesky(&bad).is_none());
+        assert!(Chol4::new(&bad).is_none());
     }
 }

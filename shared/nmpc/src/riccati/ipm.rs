@@ -127,6 +127,9 @@ pub(super) struct Ipm {
     hess: Vec<StageHessian>,
     riccati: Riccati,
     refinement: Refinement,
+    inv_t: Vec<f64>,
+    primal_data_scale: f64,
+    dual_data_scale: f64,
 }
 
 /// Buffers for one step of iterative refinement: the Newton system's residual at a computed
@@ -176,6 +179,9 @@ impl Ipm {
                 c: vec![0.0; nr],
                 correction: Iterate::new(n, m, nr),
             },
+            inv_t: vec![0.0; nr],
+            primal_data_scale: 1.0,
+            dual_data_scale: 1.0,
             rows,
         }
     }
@@ -195,11 +201,12 @@ impl Ipm {
     ) -> Result<(QpStats, f64), QpError> {
         self.refinement.enabled = refine;
         self.rows.load(qp);
+        self.data_scales(qp);
         self.initialise(qp);
         let reduced = tolerance.sqrt().min(1e-4).max(tolerance);
         let mut iterations = 0;
         loop {
-            let measures = self.residuals(qp);
+            let measures = self.residuals(qp, reduced);
             if !measures.is_finite() {
                 return Err(QpError::Numerical(format!(
                     "non-finite residuals after {iterations} iterations"
@@ -246,7 +253,8 @@ impl Ipm {
     }
 
     /// Inputs at `u_prev` within the bounds, states rolled out (so `r_e = 0`), slacks that
-    /// meet their rows, then row slacks and multipliers pushed off the boundary.
+    /// meet their rows, then row slacks pushed off the boundary (input rows by `du`, soft rows
+    /// by 1) and positive multipliers.
     fn initialise(&mut self, qp: &OcpQp) {
         let u0 = qp
             .u_prev
@@ -264,12 +272,16 @@ impl Ipm {
             it.s[idx] = short.max(0.0) + 1.0;
         }
         self.rows.eval(qp, (&it.x, &it.u, &it.s), true, &mut it.t);
+        // Input rows start at the complementarity `μ₀ = max(1, ρ)/10`, near the soft rows'
+        // (which start dual feasible, `λ = ρ/2`, `t ≥ 1`): balanced products save about a third
+        // of the iterations on the paper's QPs against `λ = 1`.
+        let mu0 = 0.1 * qp.slack_penalty.max(1.0);
         for k in 0..self.n {
             for block in [BOX_LO, BOX_HI, RATE_LO, RATE_HI] {
                 for i in 0..NU {
                     let r = Rows::input(k, block, i);
                     it.t[r] = it.t[r].max(qp.du_max[i]);
-                    it.lam[r] = 1.0;
+                    it.lam[r] = mu0 / it.t[r];
                 }
             }
         }
@@ -283,8 +295,10 @@ impl Ipm {
         }
     }
 
-    /// All residuals at the current iterate, and the scales they are judged against.
-    fn residuals(&mut self, qp: &OcpQp) -> Measures {
+    /// All residuals at the current iterate, and the scales they are judged against. The
+    /// scales need a pass over the iterate, made only once the gap is within `loosest` (they
+    /// only loosen the test, and before that it fails on the gap anyway).
+    fn residuals(&mut self, qp: &OcpQp, loosest: f64) -> Measures {
         let (n, m) = (self.n, self.m);
         let it = &self.it;
         self.rows
@@ -296,22 +310,20 @@ impl Ipm {
             primal = primal.max(rp.abs());
             gap += t * lam;
         }
-        let mut primal_scale = qp.x0.amax().max(1.0);
+        let objective = objective(qp, it);
+        let scaled = gap <= loosest * objective.abs().max(1.0);
+        let mut primal_scale = self.primal_data_scale;
         for k in 0..n {
             let ax = qp.a[k] * it.x[k] + qp.b[k] * it.u[k];
             self.re[k] = it.x[k + 1] - ax - qp.c[k];
             primal = primal.max(self.re[k].amax());
-            primal_scale = primal_scale
-                .max(qp.c[k].amax())
-                .max(ax.amax())
-                .max(it.x[k + 1].amax());
+            if scaled {
+                primal_scale = primal_scale.max(ax.amax()).max(it.x[k + 1].amax());
+            }
         }
-        primal_scale = primal_scale
-            .max(qp.u_lo.amax())
-            .max(qp.u_hi.amax())
-            .max(qp.du_max.amax())
-            .max(self.rows.h.iter().fold(0.0, |a, h| a.max(h.abs())))
-            .max(it.s.iter().fold(0.0, |a, s| a.max(s.abs())));
+        if scaled {
+            primal_scale = primal_scale.max(it.s.iter().fold(0.0, |a, s| a.max(s.abs())));
+        }
 
         self.gx.fill(State::zeros());
         self.gu.fill(Input::zeros());
@@ -319,42 +331,40 @@ impl Ipm {
         self.rows
             .add_transpose(&it.lam, &mut self.gx, &mut self.gu, &mut self.gs);
         let mut dual: f64 = 0.0;
-        let mut dual_scale = qp.slack_penalty.abs().max(1.0);
-        let mut objective = 0.0;
+        let mut dual_scale = self.dual_data_scale;
         for k in 1..=n {
-            let x = &it.x[k];
-            let qx = qp.q_diag[k].component_mul(x);
-            objective += 0.5 * qx.dot(x) + qp.q[k].dot(x);
+            let qx = qp.q_diag[k].component_mul(&it.x[k]);
             let mut ety = it.y[k - 1];
             if k < n {
                 ety -= qp.a[k].tr_mul(&it.y[k]);
             }
             self.rd_x[k] = qx + qp.q[k] + ety - self.gx[k];
             dual = dual.max(self.rd_x[k].amax());
-            dual_scale = dual_scale
-                .max(qx.amax())
-                .max(qp.q[k].amax())
-                .max(ety.amax())
-                .max(self.gx[k].amax());
+            if scaled {
+                dual_scale = dual_scale
+                    .max(qx.amax())
+                    .max(ety.amax())
+                    .max(self.gx[k].amax());
+            }
         }
         for k in 0..n {
-            let u = &it.u[k];
-            let ru = qp.r_diag[k].component_mul(u);
-            objective += 0.5 * ru.dot(u) + qp.r[k].dot(u);
+            let ru = qp.r_diag[k].component_mul(&it.u[k]);
             let ety = qp.b[k].tr_mul(&it.y[k]);
             self.rd_u[k] = ru + qp.r[k] - ety - self.gu[k];
             dual = dual.max(self.rd_u[k].amax());
-            dual_scale = dual_scale
-                .max(ru.amax())
-                .max(qp.r[k].amax())
-                .max(ety.amax())
-                .max(self.gu[k].amax());
+            if scaled {
+                dual_scale = dual_scale
+                    .max(ru.amax())
+                    .max(ety.amax())
+                    .max(self.gu[k].amax());
+            }
         }
         for idx in 0..n * m {
             self.rd_s[idx] = qp.slack_penalty - self.gs[idx];
             dual = dual.max(self.rd_s[idx].abs());
-            dual_scale = dual_scale.max(self.gs[idx].abs());
-            objective += qp.slack_penalty * it.s[idx];
+            if scaled {
+                dual_scale = dual_scale.max(self.gs[idx].abs());
+            }
         }
         Measures {
             primal,
@@ -366,11 +376,40 @@ impl Ipm {
         }
     }
 
+    /// The parts of the scales that depend on the data only (once per solve).
+    fn data_scales(&mut self, qp: &OcpQp) {
+        let mut p = qp
+            .x0
+            .amax()
+            .max(1.0)
+            .max(qp.u_lo.amax())
+            .max(qp.u_hi.amax())
+            .max(qp.du_max.amax())
+            .max(self.rows.h.iter().fold(0.0, |a, h| a.max(h.abs())));
+        let mut d = qp.slack_penalty.abs().max(1.0);
+        for k in 0..self.n {
+            p = p.max(qp.c[k].amax());
+            d = d.max(qp.r[k].amax());
+        }
+        for q in &qp.q {
+            d = d.max(q.amax());
+        }
+        self.primal_data_scale = p;
+        self.dual_data_scale = d;
+    }
+
     /// `Σ = λ / t` and the stage Hessians of the Newton subproblem.
     fn build_hessians(&mut self, qp: &OcpQp) {
         let it = &self.it;
-        for ((s, lam), t) in self.sigma.iter_mut().zip(&it.lam).zip(&it.t) {
-            *s = lam / t;
+        for (((s, inv), lam), t) in self
+            .sigma
+            .iter_mut()
+            .zip(&mut self.inv_t)
+            .zip(&it.lam)
+            .zip(&it.t)
+        {
+            *inv = 1.0 / t;
+            *s = lam * *inv;
         }
         let sigma = &self.sigma;
         for k in 0..self.n {
@@ -397,7 +436,12 @@ impl Ipm {
             let r = self.rows.soft(idx);
             let (s1, s2) = (sigma[r], sigma[r + 1]);
             let g = &self.rows.g[idx];
-            self.hess[k].qx += (g * g.transpose()) * (s1 * s2 / (s1 + s2));
+            let w = s1 * s2 / (s1 + s2);
+            for &i in self.rows.soft_columns() {
+                for &j in self.rows.soft_columns() {
+                    self.hess[k].qx[(i, j)] += w * g[i] * g[j];
+                }
+            }
         }
     }
 
@@ -459,7 +503,7 @@ impl Ipm {
         let (n, m) = (self.n, self.m);
         let it = &self.it;
         for i in 0..self.rc.len() {
-            self.gamma[i] = (self.rc[i] + it.lam[i] * self.rp[i]) / it.t[i];
+            self.gamma[i] = (self.rc[i] + it.lam[i] * self.rp[i]) * self.inv_t[i];
         }
         self.gx.copy_from_slice(&self.rd_x);
         self.gu.copy_from_slice(&self.rd_u);
@@ -499,7 +543,7 @@ impl Ipm {
         self.rows.eval(qp, (&d.x, &d.u, &d.s), false, &mut d.t);
         for i in 0..self.rc.len() {
             d.t[i] += self.rp[i];
-            d.lam[i] = -(self.rc[i] + it.lam[i] * d.t[i]) / it.t[i];
+            d.lam[i] = -(self.rc[i] + it.lam[i] * d.t[i]) * self.inv_t[i];
         }
     }
 
@@ -598,12 +642,30 @@ impl Ipm {
     }
 }
 
+/// `½ xᵀQx + qᵀx + ½ uᵀRu + rᵀu + ρ Σ s` at `it`.
+fn objective(qp: &OcpQp, it: &Iterate) -> f64 {
+    let mut f = 0.0;
+    for k in 1..it.x.len() {
+        let x = &it.x[k];
+        f += (0.5 * qp.q_diag[k].component_mul(x) + qp.q[k]).dot(x);
+    }
+    for (k, u) in it.u.iter().enumerate() {
+        f += (0.5 * qp.r_diag[k].component_mul(u) + qp.r[k]).dot(u);
+    }
+    f + qp.slack_penalty * it.s.iter().sum::<f64>()
+}
+
 /// The largest `α` keeping `t + αΔt ≥ 0` and `λ + αΔλ ≥ 0` (infinite when nothing binds).
 fn max_step(it: &Iterate, d: &Iterate) -> f64 {
     let mut alpha = f64::INFINITY;
-    for (v, dv) in it.t.iter().zip(&d.t).chain(it.lam.iter().zip(&d.lam)) {
-        if *dv < 0.0 {
-            alpha = alpha.min(-v / dv);
+    for pairs in [(&it.t, &d.t), (&it.lam, &d.lam)] {
+        for (v, dv) in pairs.0.iter().zip(pairs.1) {
+            if *dv < 0.0 {
+                let a = -v / dv;
+                if a < alpha {
+                    alpha = a;
+                }
+            }
         }
     }
     alpha

@@ -44,6 +44,11 @@ impl Rows {
         }
     }
 
+    /// The state components the soft rows act on.
+    pub(super) fn soft_columns(&self) -> &[usize] {
+        &self.soft_columns
+    }
+
     /// All rows.
     pub(super) fn count(&self) -> usize {
         INPUT_ROWS * self.n + 2 * self.n * self.m
