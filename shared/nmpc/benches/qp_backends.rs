@@ -22,24 +22,24 @@ fn arg(args: &[String], flag: &str) -> Option<String> {
         .cloned()
 }
 
-/// Mean over instances of (fastest solve in µs, iterations).
+/// Mean over instances of (fastest solve in µs, iterations). Each repeat is a pass over all
+/// instances, so consecutive solves differ (a backend may warm-start a repeated QP).
 fn measure(backend: &mut dyn QpBackend, instances: &[OcpQp], repeats: usize) -> (f64, f64) {
     let mut out = OcpQpSolution::new(&instances[0].dims);
-    let (mut us, mut its) = (0.0, 0.0);
-    for qp in instances {
-        let mut best = f64::INFINITY;
-        let mut iterations = 0;
-        for _ in 0..repeats {
+    let mut best = vec![f64::INFINITY; instances.len()];
+    let mut its = 0.0;
+    for pass in 0..repeats {
+        for (qp, best) in instances.iter().zip(best.iter_mut()) {
             let t = Instant::now();
             let stats = backend.solve(qp, &mut out).expect("solves");
-            best = best.min(t.elapsed().as_secs_f64() * 1e6);
-            iterations = stats.iterations;
+            *best = best.min(t.elapsed().as_secs_f64() * 1e6);
+            if pass == 0 {
+                its += f64::from(stats.iterations);
+            }
         }
-        us += best;
-        its += f64::from(iterations);
     }
     let k = instances.len() as f64;
-    (us / k, its / k)
+    (best.iter().sum::<f64>() / k, its / k)
 }
 
 fn main() {

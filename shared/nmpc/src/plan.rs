@@ -40,8 +40,15 @@ pub fn project_inputs(u: &mut [Input], u_prev: &Input, u_max: &Input, du_max: &I
     let mut prev = *u_prev;
     for uk in u.iter_mut() {
         for i in 0..uk.len() {
-            let lo = (-u_max[i]).max(prev[i] - du_max[i]);
-            let hi = u_max[i].min(prev[i] + du_max[i]);
+            // `prev ± du` rounds; pull each end in by ulps until the rate holds exactly.
+            let mut lo = (-u_max[i]).max(prev[i] - du_max[i]);
+            while prev[i] - lo > du_max[i] {
+                lo = next_up(lo);
+            }
+            let mut hi = u_max[i].min(prev[i] + du_max[i]);
+            while hi - prev[i] > du_max[i] {
+                hi = -next_up(-hi);
+            }
             uk[i] = if lo <= hi {
                 uk[i].clamp(lo, hi)
             } else {
@@ -49,5 +56,35 @@ pub fn project_inputs(u: &mut [Input], u_prev: &Input, u_max: &Input, du_max: &I
             };
         }
         prev = *uk;
+    }
+}
+
+/// The next representable number above a finite `x`.
+fn next_up(x: f64) -> f64 {
+    if x == 0.0 {
+        f64::from_bits(1)
+    } else if x > 0.0 {
+        f64::from_bits(x.to_bits() + 1)
+    } else {
+        f64::from_bits(x.to_bits() - 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projected_rates_hold_exactly_despite_rounding() {
+        // 0.1 + 0.05 rounds to 0.15000000000000002, whose step from 0.1 exceeds 0.05.
+        let mut u = [Input::from_element(1.0), Input::from_element(-1.0)];
+        let prev = Input::from_element(0.1);
+        let du = Input::from_element(0.05);
+        project_inputs(&mut u, &prev, &Input::from_element(1.0), &du);
+        assert!((u[0] - prev).amax() <= 0.05);
+        assert!((u[1] - u[0]).amax() <= 0.05);
+        assert!(u[0][0] > 0.1499999999);
+        assert_eq!(next_up(0.0), f64::from_bits(1));
+        assert!(next_up(-1.0) > -1.0 && next_up(1.0) > 1.0);
     }
 }

@@ -1,15 +1,15 @@
 //! A tick solved to convergence returns a plan that meets the input bounds and rate limits
 //! exactly (including the step from the last command), the model's dynamics to 1e-6, and the
 //! planned clearance from every obstacle; a failing QP backend leads to the previous plan's
-//! next input, then to hover.
+//! next input, then to hover. The plan tests run with each QP backend.
 
 #![allow(clippy::field_reassign_with_default)] // tests change one setting at a time
 
 use hexa_model::{Disturbance, Input, ModelFile, Rk4, State, VehicleModel};
 use hexa_nmpc::ocp_qp::{OcpQp, OcpQpSolution, QpBackend, QpError, QpStats};
 use hexa_nmpc::{
-    ClarabelBackend, CommandMode, Deadline, Nmpc, NmpcSettings, ObstacleEstimate, Pose, TickInput,
-    TickOutcome,
+    ClarabelBackend, CommandMode, Deadline, Nmpc, NmpcSettings, ObstacleEstimate, Pose,
+    QpBackendKind, TickInput, TickOutcome,
 };
 use nalgebra::Vector3;
 use std::path::PathBuf;
@@ -105,10 +105,36 @@ fn check_plan(nmpc: &Nmpc, x0: &State, last: &Input, obstacles: &[ObstacleEstima
     }
 }
 
+fn settings_with(backend: QpBackendKind) -> NmpcSettings {
+    let mut s = tight_settings();
+    s.qp.backend = backend;
+    s
+}
+
 #[test]
-fn converged_plan_meets_bounds_rates_dynamics_and_clearance() {
+fn converged_plan_meets_bounds_rates_dynamics_and_clearance_clarabel() {
+    converged_plan_meets_bounds_rates_dynamics_and_clearance(QpBackendKind::Clarabel);
+}
+
+#[test]
+fn converged_plan_meets_bounds_rates_dynamics_and_clearance_riccati() {
+    converged_plan_meets_bounds_rates_dynamics_and_clearance(QpBackendKind::Riccati);
+}
+
+#[test]
+fn later_ticks_shift_the_warm_start_and_stay_feasible_clarabel() {
+    later_ticks_shift_the_warm_start_and_stay_feasible(QpBackendKind::Clarabel);
+}
+
+#[test]
+fn later_ticks_shift_the_warm_start_and_stay_feasible_riccati() {
+    later_ticks_shift_the_warm_start_and_stay_feasible(QpBackendKind::Riccati);
+}
+
+fn converged_plan_meets_bounds_rates_dynamics_and_clearance(backend: QpBackendKind) {
     let n = 20;
-    let mut nmpc = Nmpc::new(model(), tight_settings()).expect("builds");
+    let mut nmpc = Nmpc::new(model(), settings_with(backend)).expect("builds");
+    assert_eq!(nmpc.backend_name(), backend_name(backend));
     let x0 = State::from([0.0, 0.0, 7.0, 0.0, 0.4, 0.1, 0.0, 0.0]);
     let last = Input::new(0.3, 0.08, 0.0, 0.0);
     let reference = reference(n);
@@ -142,10 +168,16 @@ fn converged_plan_meets_bounds_rates_dynamics_and_clearance() {
     );
 }
 
-#[test]
-fn later_ticks_shift_the_warm_start_and_stay_feasible() {
+fn backend_name(backend: QpBackendKind) -> &'static str {
+    match backend {
+        QpBackendKind::Clarabel => "clarabel",
+        QpBackendKind::Riccati => "riccati",
+    }
+}
+
+fn later_ticks_shift_the_warm_start_and_stay_feasible(backend: QpBackendKind) {
     let n = 20;
-    let mut nmpc = Nmpc::new(model(), tight_settings()).expect("builds");
+    let mut nmpc = Nmpc::new(model(), settings_with(backend)).expect("builds");
     let mut x = State::from([0.0, 0.0, 7.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     let mut last = Input::zeros();
     let obstacles = obstacles();

@@ -29,6 +29,100 @@ type Mat48 = SMatrix<f64, NU, NX>;
 type Mat84 = SMatrix<f64, NX, NU>;
 type Mat8 = SMatrix<f64, NX, NX>;
 
+/// Leading state components no state depends on (the position: its columns of `Aₖ` are unit
+/// vectors for the paper's models), and the rest.
+const LEAD: usize = 3;
+const REST: usize = NX - LEAD;
+
+/// How the products with `Aₖ` are formed: the paper's models have `Aₖ = [I₃ X; 0 Y]`, which
+/// halves `AᵀPA` (measured: ~20 % of the factorisation); any other `A` is used densely.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum DynamicsShape {
+    /// No structure assumed.
+    Dense,
+    /// The first `LEAD` columns of every `Aₖ` are exactly unit vectors.
+    LeadingIdentity,
+}
+
+impl DynamicsShape {
+    /// The shape of these `Aₖ` (checked exactly, entry by entry).
+    pub(super) fn of(a: &[StateJacobian]) -> Self {
+        let unit = |ak: &StateJacobian| {
+            (0..LEAD).all(|j| (0..NX).all(|i| ak[(i, j)] == if i == j { 1.0 } else { 0.0 }))
+        };
+        if a.iter().all(unit) {
+            Self::LeadingIdentity
+        } else {
+            Self::Dense
+        }
+    }
+
+    /// `Aᵀ P A` for a symmetric `P`.
+    fn at_p_a(self, a: &StateJacobian, p: &Mat8) -> Mat8 {
+        match self {
+            Self::Dense => a.tr_mul(&(p * a)),
+            Self::LeadingIdentity => {
+                let ar = a.fixed_columns::<REST>(LEAD);
+                let par = p * ar;
+                let top = par.fixed_rows::<LEAD>(0);
+                let mut out = Mat8::zeros();
+                out.fixed_view_mut::<LEAD, LEAD>(0, 0)
+                    .copy_from(&p.fixed_view::<LEAD, LEAD>(0, 0));
+                out.fixed_view_mut::<LEAD, REST>(0, LEAD).copy_from(&top);
+                out.fixed_view_mut::<REST, LEAD>(LEAD, 0)
+                    .copy_from(&top.transpose());
+                out.fixed_view_mut::<REST, REST>(LEAD, LEAD)
+                    .copy_from(&ar.tr_mul(&par));
+                out
+            }
+        }
+    }
+
+    /// `Mᵀ A`.
+    fn mt_a(self, m: &Mat84, a: &StateJacobian) -> Mat48 {
+        match self {
+            Self::Dense => m.tr_mul(a),
+            Self::LeadingIdentity => {
+                let mut out = Mat48::zeros();
+                out.fixed_columns_mut::<LEAD>(0)
+                    .copy_from(&m.fixed_rows::<LEAD>(0).transpose());
+                out.fixed_columns_mut::<REST>(LEAD)
+                    .copy_from(&m.tr_mul(&a.fixed_columns::<REST>(LEAD)));
+                out
+            }
+        }
+    }
+
+    /// `Aᵀ v`.
+    fn at_v(self, a: &StateJacobian, v: &State) -> State {
+        match self {
+            Self::Dense => a.tr_mul(v),
+            Self::LeadingIdentity => {
+                let mut out = State::zeros();
+                out.fixed_rows_mut::<LEAD>(0)
+                    .copy_from(&v.fixed_rows::<LEAD>(0));
+                out.fixed_rows_mut::<REST>(LEAD)
+                    .copy_from(&a.fixed_columns::<REST>(LEAD).tr_mul(v));
+                out
+            }
+        }
+    }
+
+    /// `A v`.
+    fn a_v(self, a: &StateJacobian, v: &State) -> State {
+        match self {
+            Self::Dense => a * v,
+            Self::LeadingIdentity => {
+                let mut out = a.fixed_columns::<REST>(LEAD) * v.fixed_rows::<REST>(LEAD);
+                for i in 0..LEAD {
+                    out[i] += v[i];
+                }
+                out
+            }
+        }
+    }
+}
+
 /// The Hessian of one stage's Newton subproblem (barrier terms included).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct StageHessian {
@@ -89,6 +183,7 @@ pub(super) struct Riccati {
     pv: Vec<Input>,
     w: Vec<Input>,
     pvv: Vec<Mat4>,
+    shape: DynamicsShape,
 }
 
 impl Riccati {
@@ -103,7 +198,13 @@ impl Riccati {
             pv: vec![Input::zeros(); n + 1],
             w: vec![Input::zeros(); n],
             pvv: vec![Mat4::zeros(); n + 1],
+            shape: DynamicsShape::Dense,
         }
+    }
+
+    /// Sets how the next factorisations and solves multiply by `Aₖ` (see [`DynamicsShape::of`]).
+    pub(super) fn set_shape(&mut self, shape: DynamicsShape) {
+        self.shape = shape;
     }
 
     /// The matrix pass: `L`, `W` and `P` for every stage.
@@ -132,7 +233,7 @@ impl Riccati {
                 huu[(i, i)] += h[k].dv[i];
             }
             let l = Chol4::new(&huu).ok_or(NotPositiveDefinite { stage: k })?;
-            let hux = m.tr_mul(ak);
+            let hux = self.shape.mt_a(&m, ak);
             let wx = l.solve_lower(&hux);
             let mut huv = Mat4::zeros();
             for i in 0..NU {
@@ -140,8 +241,7 @@ impl Riccati {
             }
             let wv = l.solve_lower(&huv);
             if k > 0 {
-                let pa = pxx * ak;
-                let mut new_pxx = h[k].qx + ak.tr_mul(&pa) - wx.tr_mul(&wx);
+                let mut new_pxx = h[k].qx + self.shape.at_p_a(ak, pxx) - wx.tr_mul(&wx);
                 symmetrise(&mut new_pxx);
                 let new_pxv = -wx.tr_mul(&wv);
                 // diag(dv) − WvᵀWv = D − D Huu⁻¹ D cancels catastrophically once a rate row is
@@ -182,7 +282,7 @@ impl Riccati {
             let hu = rhs.gu[k] + b[k].tr_mul(&pc) + pxv.tr_mul(chat) + self.pv[k + 1];
             let w = self.l[k].solve_lower(&hu);
             if k > 0 {
-                self.px[k] = rhs.gx[k] + a[k].tr_mul(&pc) - self.wx[k].tr_mul(&w);
+                self.px[k] = rhs.gx[k] + self.shape.at_v(&a[k], &pc) - self.wx[k].tr_mul(&w);
                 self.pv[k] = -self.wv[k].tr_mul(&w);
             }
             self.w[k] = w;
@@ -192,7 +292,7 @@ impl Riccati {
             let dx = step.dx[k];
             let v = self.wx[k] * dx + self.wv[k] * dv + self.w[k];
             let du = -self.l[k].solve_upper(&v);
-            let next = a[k] * dx + b[k] * du + rhs.chat[k];
+            let next = self.shape.a_v(&a[k], &dx) + b[k] * du + rhs.chat[k];
             step.du[k] = du;
             step.dx[k + 1] = next;
             step.dy[k] = -(self.pxx[k + 1] * next + self.pxv[k + 1] * du + self.px[k + 1]);
@@ -295,6 +395,28 @@ impl Chol4 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn structured_products_equal_the_dense_ones() {
+        let mut a = StateJacobian::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 * 0.3 - 0.4);
+        for j in 0..LEAD {
+            for i in 0..NX {
+                a[(i, j)] = if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        assert_eq!(DynamicsShape::of(&[a]), DynamicsShape::LeadingIdentity);
+        let q = Mat8::from_fn(|i, j| ((i + 2 * j) % 7) as f64 - 2.0);
+        let p = q * q.transpose();
+        let m = Mat84::from_fn(|i, j| (i as f64 - j as f64) * 0.25);
+        let v = State::from_fn(|i, _| i as f64 - 3.5);
+        let (d, s) = (DynamicsShape::Dense, DynamicsShape::LeadingIdentity);
+        assert!((d.at_p_a(&a, &p) - s.at_p_a(&a, &p)).amax() < 1e-12);
+        assert!((d.mt_a(&m, &a) - s.mt_a(&m, &a)).amax() < 1e-12);
+        assert!((d.at_v(&a, &v) - s.at_v(&a, &v)).amax() < 1e-12);
+        assert!((d.a_v(&a, &v) - s.a_v(&a, &v)).amax() < 1e-12);
+        a[(4, 1)] = 1e-300;
+        assert_eq!(DynamicsShape::of(&[a]), DynamicsShape::Dense);
+    }
 
     #[test]
     fn cholesky_reproduces_the_matrix_and_refuses_indefinite_ones() {

@@ -22,7 +22,7 @@
 //! horizons nor passes early on small ones): `‖(r_e, r_p)‖∞ ≤ ε·max(1, ‖x̂, c, bounds, h, w‖∞)`,
 //! `‖r_d‖∞ ≤ ε·max(1, ‖h‖∞, ‖Hw‖∞, ‖Eᵀy‖∞, ‖Cᵀλ‖∞)` and `tᵀλ ≤ ε·max(1, |f|)`.
 
-use super::factor::{NotPositiveDefinite, Rhs, Riccati, StageHessian, Step};
+use super::factor::{DynamicsShape, NotPositiveDefinite, Rhs, Riccati, StageHessian, Step};
 use super::rows::{BOX_HI, BOX_LO, RATE_HI, RATE_LO, Rows};
 use crate::ocp_qp::{OcpQp, QpError, QpStats};
 use hexa_model::{Input, NU, State};
@@ -33,6 +33,8 @@ const FRACTION_TO_BOUNDARY: f64 = 0.995;
 const CENTRALITY: f64 = 1e-3;
 /// Step shortenings tried to stay in it.
 const CENTRALITY_BACKTRACKS: usize = 10;
+/// Least row slack and multiplier of a warm start.
+const WARM_FLOOR: f64 = 1e-6;
 /// A step shorter than this makes no progress.
 const MIN_STEP: f64 = 1e-12;
 
@@ -128,6 +130,10 @@ pub(super) struct Ipm {
     riccati: Riccati,
     refinement: Refinement,
     inv_t: Vec<f64>,
+    inv_lam: Vec<f64>,
+    /// `(x̂, u_prev)` of the last solved QP: a QP with the same pair is the next SQP iteration
+    /// of the same tick, warm-started from that solution.
+    last: Option<(State, Input)>,
     primal_data_scale: f64,
     dual_data_scale: f64,
 }
@@ -180,6 +186,8 @@ impl Ipm {
                 correction: Iterate::new(n, m, nr),
             },
             inv_t: vec![0.0; nr],
+            inv_lam: vec![0.0; nr],
+            last: None,
             primal_data_scale: 1.0,
             dual_data_scale: 1.0,
             rows,
@@ -201,8 +209,38 @@ impl Ipm {
     ) -> Result<(QpStats, f64), QpError> {
         self.refinement.enabled = refine;
         self.rows.load(qp);
+        self.riccati.set_shape(DynamicsShape::of(&qp.a));
         self.data_scales(qp);
-        self.initialise(qp);
+        let warm = self
+            .last
+            .is_some_and(|(x0, u_prev)| x0 == qp.x0 && u_prev == qp.u_prev);
+        self.last = None;
+        let result = if warm {
+            self.initialise_warm(qp);
+            match self.iterate(qp, tolerance, max_iterations) {
+                Ok(done) => Ok(done),
+                Err(_) => {
+                    self.initialise(qp);
+                    self.iterate(qp, tolerance, max_iterations)
+                }
+            }
+        } else {
+            self.initialise(qp);
+            self.iterate(qp, tolerance, max_iterations)
+        };
+        if result.is_ok() {
+            self.last = Some((qp.x0, qp.u_prev));
+        }
+        result
+    }
+
+    /// The predictor–corrector iterations from the starting point in `self.it`.
+    fn iterate(
+        &mut self,
+        qp: &OcpQp,
+        tolerance: f64,
+        max_iterations: u32,
+    ) -> Result<(QpStats, f64), QpError> {
         let reduced = tolerance.sqrt().min(1e-4).max(tolerance);
         let mut iterations = 0;
         loop {
@@ -217,7 +255,7 @@ impl Ipm {
                     iterations,
                     reduced_accuracy: false,
                 };
-                return Ok((stats, measures.objective));
+                return self.finite_solution(stats, measures.objective);
             }
             if iterations >= max_iterations {
                 if measures.within(reduced) {
@@ -225,7 +263,7 @@ impl Ipm {
                         iterations,
                         reduced_accuracy: true,
                     };
-                    return Ok((stats, measures.objective));
+                    return self.finite_solution(stats, measures.objective);
                 }
                 return Err(QpError::Limit(format!(
                     "{iterations} iterations: primal {:.1e}, dual {:.1e}, gap {:.1e}",
@@ -233,16 +271,28 @@ impl Ipm {
                 )));
             }
             self.build_hessians(qp);
-            self.riccati.factorise(&qp.a, &qp.b, &self.hess).map_err(
-                |NotPositiveDefinite { stage }| {
-                    QpError::Numerical(format!(
-                        "ill-conditioned: the Riccati factor lost positive definiteness at \
-                         stage {stage} (iteration {iterations})"
-                    ))
-                },
-            )?;
+            // Near the solution `λ/t` spans more than f64 resolves; the iterate is then as good
+            // as this precision allows, and it is returned when it meets the reduced tolerance.
+            let reduced_stats = QpStats {
+                iterations,
+                reduced_accuracy: true,
+            };
+            if let Err(NotPositiveDefinite { stage }) =
+                self.riccati.factorise(&qp.a, &qp.b, &self.hess)
+            {
+                if measures.within(reduced) {
+                    return self.finite_solution(reduced_stats, measures.objective);
+                }
+                return Err(QpError::Numerical(format!(
+                    "ill-conditioned: the Riccati factor lost positive definiteness at stage \
+                     {stage} (iteration {iterations})"
+                )));
+            }
             let alpha = self.predictor_corrector(qp);
             if !(alpha.is_finite() && alpha >= MIN_STEP) {
+                if measures.within(reduced) {
+                    return self.finite_solution(reduced_stats, measures.objective);
+                }
                 return Err(QpError::Numerical(format!(
                     "no progress: step {alpha:.1e} at iteration {iterations}"
                 )));
@@ -291,6 +341,52 @@ impl Ipm {
             for row in [r, r + 1] {
                 it.t[row] = it.t[row].max(1.0);
                 it.lam[row] = half;
+            }
+        }
+    }
+
+    /// The solution in `self.it`, unless any of it is not finite (the residual norms ignore a
+    /// NaN, so this is checked once at the end).
+    fn finite_solution(&self, stats: QpStats, objective: f64) -> Result<(QpStats, f64), QpError> {
+        let it = &self.it;
+        let finite =
+            it.x.iter()
+                .chain(&it.y)
+                .all(|v| v.iter().all(|e| e.is_finite()))
+                && it.u.iter().all(|v| v.iter().all(|e| e.is_finite()))
+                && it.s.iter().chain(&it.lam).all(|e| e.is_finite())
+                && objective.is_finite();
+        if finite {
+            Ok((stats, objective))
+        } else {
+            Err(QpError::Numerical("the solution is not finite".into()))
+        }
+    }
+
+    /// The last solution with the states rolled out through the new dynamics, its row slacks
+    /// and multipliers lifted so every product `tᵢλᵢ` is at least `μ_w` (the smaller of the
+    /// pair moves: an active row keeps its multiplier, an inactive one its slack).
+    fn initialise_warm(&mut self, qp: &OcpQp) {
+        let it = &mut self.it;
+        it.x[0] = qp.x0;
+        for k in 0..self.n {
+            it.x[k + 1] = qp.a[k] * it.x[k] + qp.b[k] * it.u[k] + qp.c[k];
+        }
+        for s in it.s.iter_mut() {
+            *s = s.max(0.0);
+        }
+        // 1e-3 of the cold start's μ₀ (1e-1…1e-4 measured alike on paper-sim; 1e-3 was best).
+        let mu_w = 1e-4 * qp.slack_penalty.max(1.0);
+        self.rows.eval(qp, (&it.x, &it.u, &it.s), true, &mut it.t);
+        for (t, lam) in it.t.iter_mut().zip(it.lam.iter_mut()) {
+            *t = t.max(WARM_FLOOR);
+            *lam = lam.max(WARM_FLOOR);
+            if *t * *lam < mu_w {
+                if *t < *lam {
+                    *t = mu_w / *lam;
+                } else {
+                    *lam = mu_w / *t;
+                }
             }
         }
     }
@@ -401,14 +497,14 @@ impl Ipm {
     /// `Σ = λ / t` and the stage Hessians of the Newton subproblem.
     fn build_hessians(&mut self, qp: &OcpQp) {
         let it = &self.it;
-        for (((s, inv), lam), t) in self
+        for ((s, (inv, inv_lam)), (lam, t)) in self
             .sigma
             .iter_mut()
-            .zip(&mut self.inv_t)
-            .zip(&it.lam)
-            .zip(&it.t)
+            .zip(self.inv_t.iter_mut().zip(self.inv_lam.iter_mut()))
+            .zip(it.lam.iter().zip(&it.t))
         {
             *inv = 1.0 / t;
+            *inv_lam = 1.0 / lam;
             *s = lam * *inv;
         }
         let sigma = &self.sigma;
@@ -456,23 +552,23 @@ impl Ipm {
         let mut aff = std::mem::replace(&mut self.aff, Iterate::empty());
         self.direction(qp, &mut aff);
         self.refine(qp, &mut aff);
-        let alpha_aff = max_step(&self.it, &aff).min(1.0);
-        let mut mu_aff = 0.0;
-        for i in 0..self.rc.len() {
-            let t = self.it.t[i] + alpha_aff * aff.t[i];
-            let lam = self.it.lam[i] + alpha_aff * aff.lam[i];
-            mu_aff += t * lam;
-        }
-        mu_aff /= nr;
-        let centring = (mu_aff / mu).powi(3);
-        for i in 0..self.rc.len() {
-            self.rc[i] = self.it.t[i] * self.it.lam[i] + aff.t[i] * aff.lam[i] - centring * mu;
+        let alpha_aff = max_step(&aff, &self.inv_t, &self.inv_lam).min(1.0);
+        let mu_aff = products(&self.it, &aff, alpha_aff).0 / nr;
+        let target = (mu_aff / mu).powi(3) * mu;
+        for ((rc, (t, lam)), (dt, dlam)) in self
+            .rc
+            .iter_mut()
+            .zip(self.it.t.iter().zip(&self.it.lam))
+            .zip(aff.t.iter().zip(&aff.lam))
+        {
+            *rc = t * lam + dt * dlam - target;
         }
         self.aff = aff;
         let mut dir = std::mem::replace(&mut self.dir, Iterate::empty());
         self.direction(qp, &mut dir);
         self.refine(qp, &mut dir);
-        let mut alpha = (FRACTION_TO_BOUNDARY * max_step(&self.it, &dir)).min(1.0);
+        let mut alpha =
+            (FRACTION_TO_BOUNDARY * max_step(&dir, &self.inv_t, &self.inv_lam)).min(1.0);
         // Stay in the wide neighbourhood tᵢλᵢ ≥ γ μ: a row whose product collapses far below
         // the others drives λ/t past what f64 can factorise.
         for _ in 0..CENTRALITY_BACKTRACKS {
@@ -487,23 +583,21 @@ impl Ipm {
 
     /// True when every product `(t + αΔt)ᵢ(λ + αΔλ)ᵢ ≥ γ μ(α)`.
     fn is_central(&self, d: &Iterate, alpha: f64) -> bool {
-        let it = &self.it;
-        let mut sum = 0.0;
-        let mut least = f64::INFINITY;
-        for i in 0..it.t.len() {
-            let p = (it.t[i] + alpha * d.t[i]) * (it.lam[i] + alpha * d.lam[i]);
-            sum += p;
-            least = least.min(p);
-        }
-        least >= CENTRALITY * sum / it.t.len() as f64
+        let (sum, least) = products(&self.it, d, alpha);
+        least >= CENTRALITY * sum / self.it.t.len() as f64
     }
 
     /// The Newton direction for the complementarity residual in `self.rc`.
     fn direction(&mut self, qp: &OcpQp, d: &mut Iterate) {
         let (n, m) = (self.n, self.m);
         let it = &self.it;
-        for i in 0..self.rc.len() {
-            self.gamma[i] = (self.rc[i] + it.lam[i] * self.rp[i]) * self.inv_t[i];
+        for ((g, (rc, rp)), (lam, inv)) in self
+            .gamma
+            .iter_mut()
+            .zip(self.rc.iter().zip(&self.rp))
+            .zip(it.lam.iter().zip(&self.inv_t))
+        {
+            *g = (rc + lam * rp) * inv;
         }
         self.gx.copy_from_slice(&self.rd_x);
         self.gu.copy_from_slice(&self.rd_u);
@@ -541,9 +635,14 @@ impl Ipm {
             d.s[idx] = -(s1 * self.rows.g[idx].dot(&d.x[k]) + self.gs[idx]) / (s1 + s2);
         }
         self.rows.eval(qp, (&d.x, &d.u, &d.s), false, &mut d.t);
-        for i in 0..self.rc.len() {
-            d.t[i] += self.rp[i];
-            d.lam[i] = -(self.rc[i] + it.lam[i] * d.t[i]) * self.inv_t[i];
+        for ((dt, dlam), ((rp, rc), (lam, inv))) in d.t.iter_mut().zip(d.lam.iter_mut()).zip(
+            self.rp
+                .iter()
+                .zip(&self.rc)
+                .zip(it.lam.iter().zip(&self.inv_t)),
+        ) {
+            *dt += rp;
+            *dlam = -(rc + lam * *dt) * inv;
         }
     }
 
@@ -642,6 +741,20 @@ impl Ipm {
     }
 }
 
+/// `Σᵢ (t + αΔt)ᵢ(λ + αΔλ)ᵢ` and the least of those products.
+fn products(it: &Iterate, d: &Iterate, alpha: f64) -> (f64, f64) {
+    let mut sum = 0.0;
+    let mut least = f64::INFINITY;
+    for ((t, lam), (dt, dlam)) in it.t.iter().zip(&it.lam).zip(d.t.iter().zip(&d.lam)) {
+        let p = (t + alpha * dt) * (lam + alpha * dlam);
+        sum += p;
+        if p < least {
+            least = p;
+        }
+    }
+    (sum, least)
+}
+
 /// `½ xᵀQx + qᵀx + ½ uᵀRu + rᵀu + ρ Σ s` at `it`.
 fn objective(qp: &OcpQp, it: &Iterate) -> f64 {
     let mut f = 0.0;
@@ -655,18 +768,25 @@ fn objective(qp: &OcpQp, it: &Iterate) -> f64 {
     f + qp.slack_penalty * it.s.iter().sum::<f64>()
 }
 
-/// The largest `α` keeping `t + αΔt ≥ 0` and `λ + αΔλ ≥ 0` (infinite when nothing binds).
-fn max_step(it: &Iterate, d: &Iterate) -> f64 {
-    let mut alpha = f64::INFINITY;
-    for pairs in [(&it.t, &d.t), (&it.lam, &d.lam)] {
-        for (v, dv) in pairs.0.iter().zip(pairs.1) {
-            if *dv < 0.0 {
-                let a = -v / dv;
-                if a < alpha {
-                    alpha = a;
-                }
-            }
+/// The largest `α` keeping `t + αΔt ≥ 0` and `λ + αΔλ ≥ 0` (infinite when nothing binds),
+/// as `1 / maxᵢ(−Δvᵢ / vᵢ)` — a branch-free reduction (`inv_t`, `inv_lam` hold `1/t`, `1/λ`).
+fn max_step(d: &Iterate, inv_t: &[f64], inv_lam: &[f64]) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (dt, inv) in d.t.iter().zip(inv_t) {
+        let r = -dt * inv;
+        if r > worst {
+            worst = r;
         }
     }
-    alpha
+    for (dl, inv) in d.lam.iter().zip(inv_lam) {
+        let r = -dl * inv;
+        if r > worst {
+            worst = r;
+        }
+    }
+    if worst > 0.0 {
+        1.0 / worst
+    } else {
+        f64::INFINITY
+    }
 }
