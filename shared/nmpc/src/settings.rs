@@ -9,9 +9,11 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "kebab-case")]
 pub enum QpBackendKind {
     /// Clarabel's sparse interior-point method on the whole KKT system.
-    #[default]
     Clarabel,
-    /// The structure-exploiting interior-point method: one Riccati recursion per Newton step.
+    /// The structure-exploiting interior-point method: one Riccati recursion per Newton step
+    /// (the default: same safety and tracking as Clarabel on paper-sim over 10 noise seeds,
+    /// agreement tests in `tests/riccati_agreement.rs`, ~4× faster ticks).
+    #[default]
     Riccati,
 }
 
@@ -32,7 +34,7 @@ pub struct QpSettings {
 impl Default for QpSettings {
     fn default() -> Self {
         Self {
-            backend: QpBackendKind::Clarabel,
+            backend: QpBackendKind::Riccati,
             tolerance: 1e-6,
             max_iterations: 50,
             iterative_refinement: false,

@@ -115,7 +115,7 @@ fn bad_scenarios_name_file_and_field() {
             "model = \"../models/nope.toml\"       # the simulated",
             "nope.toml",
         ),
-        ("backend = \"clarabel\"", "backend = \"ipopt\"", "ipopt"),
+        ("backend = \"riccati\"", "backend = \"ipopt\"", "ipopt"),
         (
             "command_delay_s = 0.0",
             "command_delay_s = -0.1",

@@ -161,8 +161,9 @@ pub(super) struct Step<'a> {
     pub dx: &'a mut [State],
     /// `Δu₀..Δu_{N−1}`.
     pub du: &'a mut [Input],
-    /// `Δy₀..Δy_{N−1}`, the dynamics multipliers' step.
-    pub dy: &'a mut [State],
+    /// `Δy₀..Δy_{N−1}`, the dynamics multipliers' step (`None`: not wanted, e.g. for the
+    /// predictor, which only needs `Δt` and `Δλ`).
+    pub dy: Option<&'a mut [State]>,
 }
 
 /// The factorisation was not positive definite at this stage.
@@ -295,7 +296,9 @@ impl Riccati {
             let next = self.shape.a_v(&a[k], &dx) + b[k] * du + rhs.chat[k];
             step.du[k] = du;
             step.dx[k + 1] = next;
-            step.dy[k] = -(self.pxx[k + 1] * next + self.pxv[k + 1] * du + self.px[k + 1]);
+            if let Some(dy) = step.dy.as_deref_mut() {
+                dy[k] = -(self.pxx[k + 1] * next + self.pxv[k + 1] * du + self.px[k + 1]);
+            }
             dv = du;
         }
     }

@@ -550,7 +550,9 @@ impl Ipm {
         }
         let mu = self.rc.iter().sum::<f64>() / nr;
         let mut aff = std::mem::replace(&mut self.aff, Iterate::empty());
-        self.direction(qp, &mut aff);
+        // The predictor only feeds μ_aff and the corrector's Δt∘Δλ: no Δy unless refined.
+        let refine = self.refinement.enabled;
+        self.direction(qp, &mut aff, refine);
         self.refine(qp, &mut aff);
         let alpha_aff = max_step(&aff, &self.inv_t, &self.inv_lam).min(1.0);
         let mu_aff = products(&self.it, &aff, alpha_aff).0 / nr;
@@ -565,7 +567,7 @@ impl Ipm {
         }
         self.aff = aff;
         let mut dir = std::mem::replace(&mut self.dir, Iterate::empty());
-        self.direction(qp, &mut dir);
+        self.direction(qp, &mut dir, true);
         self.refine(qp, &mut dir);
         let mut alpha =
             (FRACTION_TO_BOUNDARY * max_step(&dir, &self.inv_t, &self.inv_lam)).min(1.0);
@@ -587,8 +589,9 @@ impl Ipm {
         least >= CENTRALITY * sum / self.it.t.len() as f64
     }
 
-    /// The Newton direction for the complementarity residual in `self.rc`.
-    fn direction(&mut self, qp: &OcpQp, d: &mut Iterate) {
+    /// The Newton direction for the complementarity residual in `self.rc` (`Δy` only when
+    /// `costate`).
+    fn direction(&mut self, qp: &OcpQp, d: &mut Iterate, costate: bool) {
         let (n, m) = (self.n, self.m);
         let it = &self.it;
         for ((g, (rc, rp)), (lam, inv)) in self
@@ -625,7 +628,7 @@ impl Ipm {
             &mut Step {
                 dx: &mut d.x,
                 du: &mut d.u,
-                dy: &mut d.y,
+                dy: costate.then_some(&mut d.y[..]),
             },
         );
         for idx in 0..n * m {
@@ -684,7 +687,7 @@ impl Ipm {
         }
         self.swap_rhs();
         let mut c = std::mem::replace(&mut self.refinement.correction, Iterate::empty());
-        self.direction(qp, &mut c);
+        self.direction(qp, &mut c, true);
         self.swap_rhs();
         for (v, dv) in d.x.iter_mut().zip(&c.x) {
             *v += dv;
