@@ -6,6 +6,10 @@
 //!
 //! `cargo bench -p hexa-sim --bench nmpc [-- --ticks 300 --n 10,20 --obstacles 0,3 --backends riccati]`
 //!
+//! The last two columns are this thread's CPU time per tick (plant and metrics included) and
+//! the share of the run it spent queued for a CPU (Linux `schedstat`): on a shared machine the
+//! tick percentiles include that queueing, the CPU time does not.
+//!
 //! The default build targets the baseline x86-64 CPU. Native code generation is an opt-in:
 //! `RUSTFLAGS="-C target-cpu=native" cargo bench -p hexa-sim --bench nmpc` (the header line
 //! says which was used; it builds into the same `target/`, so expect a full rebuild).
@@ -59,6 +63,14 @@ fn field(scenario: &Scenario, count: usize) -> Vec<ObstacleSpec> {
     out
 }
 
+/// This thread's time on a CPU and waiting for one \[ns\] (Linux `schedstat`), so a run on a
+/// shared machine shows how much of its wall time was spent queued behind other work.
+fn schedstat() -> Option<(u64, u64)> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let mut fields = text.split_whitespace().map(|f| f.parse::<u64>().ok());
+    Some((fields.next()??, fields.next()??))
+}
+
 fn per_iteration_us(m: &Metrics) -> f64 {
     m.solve_ms.mean * 1e3 / m.qp_iterations_mean.max(1e-9)
 }
@@ -81,7 +93,7 @@ fn main() {
         }
     );
     println!(
-        "{:>4} {:>5} {:>6} {:>6} {:>9} | {:>8} {:>8} {:>8} {:>8} | {:>6} {:>7} {:>10} {:>12} | {:>9} {:>9}",
+        "{:>4} {:>5} {:>6} {:>6} {:>9} | {:>8} {:>8} {:>8} {:>8} | {:>6} {:>7} {:>10} {:>12} | {:>9} {:>9} | {:>9} {:>7}",
         "N",
         "obst",
         "vars",
@@ -96,7 +108,9 @@ fn main() {
         "us/IPM-it",
         "us/IPM-it/N",
         "p50 ×",
-        "us/it ×"
+        "us/it ×",
+        "cpu ms/t",
+        "queued%"
     );
     for &n in &horizons {
         for &count in &counts {
@@ -117,8 +131,21 @@ fn main() {
                     jacobian_pattern: s.controller_model.discrete_jacobian_pattern(),
                 };
                 let (vars, n_eq, n_in) = ClarabelBackend::new(&dims, &QpSettings::default()).size();
+                let before = schedstat();
                 let r = hexa_sim::run_lockstep(&s, |_| {}).expect("runs");
                 let m = r.metrics;
+                // CPU time per tick (plant and metrics included) and the share of the run
+                // spent waiting for a CPU.
+                let (cpu, queued) = match (before, schedstat()) {
+                    (Some((c0, w0)), Some((c1, w1))) => {
+                        let (c, w) = ((c1 - c0) as f64, (w1 - w0) as f64);
+                        (
+                            format!("{:.3}", c * 1e-6 / m.ticks as f64),
+                            format!("{:.0}", 100.0 * w / (c + w).max(1.0)),
+                        )
+                    }
+                    _ => ("-".to_string(), "-".to_string()),
+                };
                 let per_iter_us = per_iteration_us(&m);
                 // Speed-up of this backend over Clarabel on the same problems (Clarabel = 1).
                 let (p50_x, it_x) = match &clarabel {
@@ -129,7 +156,7 @@ fn main() {
                     None => ("-".to_string(), "-".to_string()),
                 };
                 println!(
-                    "{:>4} {:>5} {:>6} {:>6} {:>9} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>6.2} {:>7.1} {:>10.1} {:>12.2} | {:>9} {:>9}",
+                    "{:>4} {:>5} {:>6} {:>6} {:>9} | {:>8.3} {:>8.3} {:>8.3} {:>8.3} | {:>6.2} {:>7.1} {:>10.1} {:>12.2} | {:>9} {:>9} | {:>9} {:>7}",
                     n,
                     count,
                     vars,
@@ -145,6 +172,8 @@ fn main() {
                     per_iter_us / n as f64,
                     p50_x,
                     it_x,
+                    cpu,
+                    queued,
                 );
                 if backend == QpBackendKind::Clarabel {
                     clarabel = Some(m);
