@@ -71,8 +71,14 @@ impl DynamicsShape {
                 out.fixed_view_mut::<LEAD, REST>(0, LEAD).copy_from(&top);
                 out.fixed_view_mut::<REST, LEAD>(LEAD, 0)
                     .copy_from(&top.transpose());
-                out.fixed_view_mut::<REST, REST>(LEAD, LEAD)
-                    .copy_from(&ar.tr_mul(&par));
+                // arᵀ (P ar), symmetric: the lower triangle, mirrored.
+                for j in 0..REST {
+                    for i in j..REST {
+                        let v = ar.column(i).dot(&par.column(j));
+                        out[(LEAD + i, LEAD + j)] = v;
+                        out[(LEAD + j, LEAD + i)] = v;
+                    }
+                }
                 out
             }
         }
@@ -242,8 +248,7 @@ impl Riccati {
             }
             let wv = l.solve_lower(&huv);
             if k > 0 {
-                let mut new_pxx = h[k].qx + self.shape.at_p_a(ak, pxx) - wx.tr_mul(&wx);
-                symmetrise(&mut new_pxx);
+                let new_pxx = sym_update(&h[k].qx, &self.shape.at_p_a(ak, pxx), &wx);
                 let new_pxv = -wx.tr_mul(&wv);
                 // diag(dv) − WvᵀWv = D − D Huu⁻¹ D cancels catastrophically once a rate row is
                 // active (D ≫ rest); the same matrix as D Huu⁻¹ (Huu − D) does not.
@@ -302,6 +307,20 @@ impl Riccati {
             dv = du;
         }
     }
+}
+
+/// `Q + S − Wᵀ W` for symmetric `Q`, `S`, computed on the lower triangle and mirrored.
+fn sym_update(q: &Mat8, s: &Mat8, w: &Mat48) -> Mat8 {
+    let mut out = Mat8::zeros();
+    for j in 0..NX {
+        let wj = w.column(j);
+        for i in j..NX {
+            let v = q[(i, j)] + 0.5 * (s[(i, j)] + s[(j, i)]) - w.column(i).dot(&wj);
+            out[(i, j)] = v;
+            out[(j, i)] = v;
+        }
+    }
+    out
 }
 
 fn symmetrise<const D: usize>(m: &mut SMatrix<f64, D, D>) {
@@ -414,6 +433,9 @@ mod tests {
         let v = State::from_fn(|i, _| i as f64 - 3.5);
         let (d, s) = (DynamicsShape::Dense, DynamicsShape::LeadingIdentity);
         assert!((d.at_p_a(&a, &p) - s.at_p_a(&a, &p)).amax() < 1e-12);
+        let w = Mat48::from_fn(|i, j| (i * j) as f64 * 0.1 - 0.3);
+        let expected = p + p - w.transpose() * w;
+        assert!((sym_update(&p, &p, &w) - expected).amax() < 1e-12);
         assert!((d.mt_a(&m, &a) - s.mt_a(&m, &a)).amax() < 1e-12);
         assert!((d.at_v(&a, &v) - s.at_v(&a, &v)).amax() < 1e-12);
         assert!((d.a_v(&a, &v) - s.a_v(&a, &v)).amax() < 1e-12);
