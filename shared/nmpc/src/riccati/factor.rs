@@ -18,9 +18,12 @@
 //! Δuₖ = −L⁻ᵀ (W zₖ + w),   Δyₖ = −(Pxx Δxₖ₊₁ + Pxv Δvₖ₊₁ + px)   (costate of the dynamics row)
 //! ```
 //! (`Pvv` is evaluated as `diag(dv) Huu⁻¹ (Huu − diag(dv))`, which equals
-//! `diag(dv) − WvᵀWv` without its cancellation.) The matrix pass depends only on the barrier weights, so the predictor and the corrector share it; each
-//! right-hand side costs one vector pass.
+//! `diag(dv) − WvᵀWv` without its cancellation.) The matrix pass depends only on the barrier
+//! weights, so the predictor and the corrector share it; each right-hand side costs one vector
+//! pass. Products with `Aₖ` go through [`DynamicsShape`]; `Huu` is factorised by [`Chol4`].
 
+use super::chol4::Chol4;
+pub(super) use super::dynamics_shape::DynamicsShape;
 use hexa_model::{Input, InputJacobian, NU, NX, State, StateJacobian};
 use nalgebra::SMatrix;
 
@@ -28,106 +31,6 @@ type Mat4 = SMatrix<f64, NU, NU>;
 type Mat48 = SMatrix<f64, NU, NX>;
 type Mat84 = SMatrix<f64, NX, NU>;
 type Mat8 = SMatrix<f64, NX, NX>;
-
-/// Leading state components no state depends on (the position: its columns of `Aₖ` are unit
-/// vectors for the paper's models), and the rest.
-const LEAD: usize = 3;
-const REST: usize = NX - LEAD;
-
-/// How the products with `Aₖ` are formed: the paper's models have `Aₖ = [I₃ X; 0 Y]`, which
-/// halves `AᵀPA` (measured: ~20 % of the factorisation); any other `A` is used densely.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum DynamicsShape {
-    /// No structure assumed.
-    Dense,
-    /// The first `LEAD` columns of every `Aₖ` are exactly unit vectors.
-    LeadingIdentity,
-}
-
-impl DynamicsShape {
-    /// The shape of these `Aₖ` (checked exactly, entry by entry).
-    pub(super) fn of(a: &[StateJacobian]) -> Self {
-        let unit = |ak: &StateJacobian| {
-            (0..LEAD).all(|j| (0..NX).all(|i| ak[(i, j)] == if i == j { 1.0 } else { 0.0 }))
-        };
-        if a.iter().all(unit) {
-            Self::LeadingIdentity
-        } else {
-            Self::Dense
-        }
-    }
-
-    /// `Aᵀ P A` for a symmetric `P`.
-    fn at_p_a(self, a: &StateJacobian, p: &Mat8) -> Mat8 {
-        match self {
-            Self::Dense => a.tr_mul(&(p * a)),
-            Self::LeadingIdentity => {
-                let ar = a.fixed_columns::<REST>(LEAD);
-                let par = p * ar;
-                let top = par.fixed_rows::<LEAD>(0);
-                let mut out = Mat8::zeros();
-                out.fixed_view_mut::<LEAD, LEAD>(0, 0)
-                    .copy_from(&p.fixed_view::<LEAD, LEAD>(0, 0));
-                out.fixed_view_mut::<LEAD, REST>(0, LEAD).copy_from(&top);
-                out.fixed_view_mut::<REST, LEAD>(LEAD, 0)
-                    .copy_from(&top.transpose());
-                // arᵀ (P ar), symmetric: the lower triangle, mirrored.
-                for j in 0..REST {
-                    for i in j..REST {
-                        let v = ar.column(i).dot(&par.column(j));
-                        out[(LEAD + i, LEAD + j)] = v;
-                        out[(LEAD + j, LEAD + i)] = v;
-                    }
-                }
-                out
-            }
-        }
-    }
-
-    /// `Mᵀ A`.
-    fn mt_a(self, m: &Mat84, a: &StateJacobian) -> Mat48 {
-        match self {
-            Self::Dense => m.tr_mul(a),
-            Self::LeadingIdentity => {
-                let mut out = Mat48::zeros();
-                out.fixed_columns_mut::<LEAD>(0)
-                    .copy_from(&m.fixed_rows::<LEAD>(0).transpose());
-                out.fixed_columns_mut::<REST>(LEAD)
-                    .copy_from(&m.tr_mul(&a.fixed_columns::<REST>(LEAD)));
-                out
-            }
-        }
-    }
-
-    /// `Aᵀ v`.
-    fn at_v(self, a: &StateJacobian, v: &State) -> State {
-        match self {
-            Self::Dense => a.tr_mul(v),
-            Self::LeadingIdentity => {
-                let mut out = State::zeros();
-                out.fixed_rows_mut::<LEAD>(0)
-                    .copy_from(&v.fixed_rows::<LEAD>(0));
-                out.fixed_rows_mut::<REST>(LEAD)
-                    .copy_from(&a.fixed_columns::<REST>(LEAD).tr_mul(v));
-                out
-            }
-        }
-    }
-
-    /// `A v`.
-    fn a_v(self, a: &StateJacobian, v: &State) -> State {
-        match self {
-            Self::Dense => a * v,
-            Self::LeadingIdentity => {
-                let mut out = a.fixed_columns::<REST>(LEAD) * v.fixed_rows::<REST>(LEAD);
-                for i in 0..LEAD {
-                    out[i] += v[i];
-                }
-                out
-            }
-        }
-    }
-}
 
 /// The Hessian of one stage's Newton subproblem (barrier terms included).
 #[derive(Debug, Clone, Copy)]
@@ -333,127 +236,16 @@ fn symmetrise<const D: usize>(m: &mut SMatrix<f64, D, D>) {
     }
 }
 
-/// A lower Cholesky factor `L` with the inverses of its diagonal (the triangular solves then
-/// multiply instead of divide).
-#[derive(Debug, Clone, Copy)]
-struct Chol4 {
-    l: Mat4,
-    inv_diag: Input,
-}
-
-impl Chol4 {
-    fn zeros() -> Self {
-        Self {
-            l: Mat4::zeros(),
-            inv_diag: Input::zeros(),
-        }
-    }
-
-    /// The factor of a symmetric 4×4 matrix, or `None` when a pivot is not positive.
-    fn new(a: &Mat4) -> Option<Self> {
-        let mut l = Mat4::zeros();
-        let mut inv_diag = Input::zeros();
-        for j in 0..NU {
-            let mut d = a[(j, j)];
-            for p in 0..j {
-                d -= l[(j, p)] * l[(j, p)];
-            }
-            if !d.is_finite() || d <= 0.0 {
-                return None;
-            }
-            let d = d.sqrt();
-            let inv = 1.0 / d;
-            l[(j, j)] = d;
-            inv_diag[j] = inv;
-            for i in j + 1..NU {
-                let mut v = a[(i, j)];
-                for p in 0..j {
-                    v -= l[(i, p)] * l[(j, p)];
-                }
-                l[(i, j)] = v * inv;
-            }
-        }
-        Some(Self { l, inv_diag })
-    }
-
-    /// `X = L⁻¹ B`.
-    fn solve_lower<const C: usize>(&self, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
-        let l = &self.l;
-        let mut x = *b;
-        for c in 0..C {
-            for i in 0..NU {
-                let mut v = x[(i, c)];
-                for p in 0..i {
-                    v -= l[(i, p)] * x[(p, c)];
-                }
-                x[(i, c)] = v * self.inv_diag[i];
-            }
-        }
-        x
-    }
-
-    /// `X = L⁻ᵀ B`.
-    fn solve_upper<const C: usize>(&self, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
-        let l = &self.l;
-        let mut x = *b;
-        for c in 0..C {
-            for i in (0..NU).rev() {
-                let mut v = x[(i, c)];
-                for p in i + 1..NU {
-                    v -= l[(p, i)] * x[(p, c)];
-                }
-                x[(i, c)] = v * self.inv_diag[i];
-            }
-        }
-        x
-    }
-
-    /// `X = (L Lᵀ)⁻¹ B`.
-    fn solve<const C: usize>(&self, b: &SMatrix<f64, NU, C>) -> SMatrix<f64, NU, C> {
-        self.solve_upper(&self.solve_lower(b))
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn structured_products_equal_the_dense_ones() {
-        let mut a = StateJacobian::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 * 0.3 - 0.4);
-        for j in 0..LEAD {
-            for i in 0..NX {
-                a[(i, j)] = if i == j { 1.0 } else { 0.0 };
-            }
-        }
-        assert_eq!(DynamicsShape::of(&[a]), DynamicsShape::LeadingIdentity);
+    fn the_symmetric_update_equals_the_dense_one() {
         let q = Mat8::from_fn(|i, j| ((i + 2 * j) % 7) as f64 - 2.0);
         let p = q * q.transpose();
-        let m = Mat84::from_fn(|i, j| (i as f64 - j as f64) * 0.25);
-        let v = State::from_fn(|i, _| i as f64 - 3.5);
-        let (d, s) = (DynamicsShape::Dense, DynamicsShape::LeadingIdentity);
-        assert!((d.at_p_a(&a, &p) - s.at_p_a(&a, &p)).amax() < 1e-12);
         let w = Mat48::from_fn(|i, j| (i * j) as f64 * 0.1 - 0.3);
         let expected = p + p - w.transpose() * w;
         assert!((sym_update(&p, &p, &w) - expected).amax() < 1e-12);
-        assert!((d.mt_a(&m, &a) - s.mt_a(&m, &a)).amax() < 1e-12);
-        assert!((d.at_v(&a, &v) - s.at_v(&a, &v)).amax() < 1e-12);
-        assert!((d.a_v(&a, &v) - s.a_v(&a, &v)).amax() < 1e-12);
-        a[(4, 1)] = 1e-300;
-        assert_eq!(DynamicsShape::of(&[a]), DynamicsShape::Dense);
-    }
-
-    #[test]
-    fn cholesky_reproduces_the_matrix_and_refuses_indefinite_ones() {
-        let m = Mat4::from_fn(|i, j| if i == j { 4.0 + i as f64 } else { 0.5 });
-        let c = Chol4::new(&m).expect("positive definite");
-        assert!((c.l * c.l.transpose() - m).amax() < 1e-14);
-        let v = Input::new(1.0, -2.0, 0.5, 3.0);
-        assert!((m * c.solve(&v) - v).amax() < 1e-13);
-        assert!((c.l * c.solve_lower(&v) - v).amax() < 1e-13);
-        assert!((c.l.transpose() * c.solve_upper(&v) - v).amax() < 1e-13);
-        let mut bad = m;
-        bad[(2, 2)] = -1.0;
-        assert!(Chol4::new(&bad).is_none());
     }
 }

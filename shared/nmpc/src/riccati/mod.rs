@@ -14,8 +14,16 @@
 //! Treating the rate rows as general constraints on `(uₖ, uₖ₋₁)` would need that same augmented
 //! value function anyway; this form keeps the rows diagonal.
 //!
+//! The paper models' `Aₖ = [I₃ X; 0 Y]` (position columns are unit vectors) is detected exactly
+//! on each solve and halves `AᵀPA` ([`dynamics_shape`]); `Huu` is a 4×4 Cholesky ([`chol4`]).
+//! Dense 8×8 / 8×4 blocks otherwise: at these sizes further sparsity did not pay.
+//!
 //! **Method** ([`ipm`]): infeasible-start Mehrotra predictor–corrector; one factorisation and
-//! two cheap vector passes per iteration; stopping test relative to the problem's scale.
+//! two cheap vector passes per iteration; stopping test relative to the problem's scale. A QP
+//! with the same `(x̂, u_prev)` as the last one solved is the next SQP iteration of the same tick
+//! and is warm-started from that solution (paper-sim: 4–6 iterations instead of 7–14), falling
+//! back to a cold start if that fails. Optional iterative refinement
+//! ([`QpSettings::iterative_refinement`]) for very tight tolerances.
 //!
 //! **Outcomes.** Non-finite data is refused ([`QpError::NonFiniteData`]); an empty input set or
 //! a negative penalty is reported as [`QpError::Infeasible`] before iterating ([`feasibility`]);
@@ -30,6 +38,8 @@
 //! Every buffer is allocated in [`RiccatiBackend::new`]; `solve` does not allocate (except to
 //! format the message of an error).
 
+mod chol4;
+mod dynamics_shape;
 mod factor;
 mod feasibility;
 mod ipm;
