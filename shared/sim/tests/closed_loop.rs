@@ -1,6 +1,7 @@
 //! The paper's scenario flown in lockstep: zero safety violations, zero solver failures, the
 //! tracking bar, and the same trajectory bit for bit on a second run (determinism) — with
 //! each QP backend (`_clarabel` / `_riccati` variants of the closed-loop tests).
+//! Over noise seeds 2–6 both backends stay safe and match in clearance and tracking.
 //! Asserted on correctness only — solve times are measured by the benchmark, not here.
 
 use hexa_nmpc::QpBackendKind;
@@ -133,4 +134,43 @@ fn command_dead_time_delays_the_first_effect() {
             .iter()
             .any(|s| s.t_s > 0.005 && s.t_s < 0.05 && s.x[4] != 0.0)
     );
+}
+
+/// The backends differ by QP tolerance-level details only, so over several noise seeds both
+/// stay safe and their clearances and tracking match closely (evidence for the default).
+#[test]
+fn both_backends_are_equally_safe_and_track_alike_over_noise_seeds() {
+    for seed in 2..=6 {
+        let run = |backend| {
+            let mut s = scenario_with("paper-sim.toml", backend);
+            s.spec.run.seed = seed;
+            run_lockstep(&s, |_| {}).expect("runs").metrics
+        };
+        let c = run(QpBackendKind::Clarabel);
+        let r = run(QpBackendKind::Riccati);
+        println!(
+            "seed {seed}: clarabel rmse {:.4} clearance {:.3} | riccati rmse {:.4} clearance {:.3}",
+            c.rmse_pos_m,
+            c.min_clearance_m.unwrap_or(f64::NAN),
+            r.rmse_pos_m,
+            r.min_clearance_m.unwrap_or(f64::NAN)
+        );
+        for m in [&c, &r] {
+            assert_eq!(m.safety_violations, 0, "{}", m.summary());
+            assert_eq!(m.solver_failures, 0, "{}", m.summary());
+            let clearance = m.min_clearance_m.expect("obstacles present");
+            assert!(clearance >= m.safety_radius_m, "{}", m.summary());
+        }
+        let (cc, rc) = (
+            c.min_clearance_m.expect("obstacles"),
+            r.min_clearance_m.expect("obstacles"),
+        );
+        assert!((cc - rc).abs() <= 0.02, "seed {seed}: {cc} vs {rc}");
+        assert!(
+            (c.rmse_pos_m - r.rmse_pos_m).abs() <= 0.1 * c.rmse_pos_m,
+            "seed {seed}: rmse {} vs {}",
+            c.rmse_pos_m,
+            r.rmse_pos_m
+        );
+    }
 }
