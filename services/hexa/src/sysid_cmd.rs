@@ -522,6 +522,23 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
             },
         )?;
         print!("\n{}", report_dmdc(&fit, truth.as_ref()));
+        let scan = hexa_sysid::dead_time_scan(&data, 5);
+        let best = scan
+            .iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(0, |b| b.0);
+        let cells: Vec<String> = scan.iter().map(|(d, r)| format!("{d}: {r:.3e}")).collect();
+        println!(
+            "  dead-time scan (one-step residual by input shift, samples): {}\n  \
+             → the data fits best with a dead time of {best} samples ({:.2} s){}",
+            cells.join("  "),
+            best as f64 * data.dt(),
+            if best > 0 {
+                "; model files hold none, so it is left in the poles"
+            } else {
+                ""
+            }
+        );
         models.push((
             "DMDc",
             VehicleModel {

@@ -311,3 +311,32 @@ impl Filtered {
         Self { mu, mu_dot, u }
     }
 }
+
+/// One-step residual RMS of the full-rank discrete fit `μ_{k+1} = A_d μ_k + B_d u_{k−d}` for
+/// each input shift `d = 0..=max_shift` samples, on the same snapshots for every `d`. A dead
+/// time between command and response shows as the minimum at `d > 0`; model files have no
+/// delay, so this is a diagnostic (the fit itself uses `d = 0`).
+pub fn dead_time_scan(data: &Dataset, max_shift: usize) -> Vec<(usize, f64)> {
+    let n = data.len();
+    let max_shift = max_shift.min(n.saturating_sub(22));
+    let m = n - 1 - max_shift;
+    (0..=max_shift)
+        .map(|d| {
+            let mut omega = DMatrix::zeros(8, m);
+            let mut target = DMatrix::zeros(4, m);
+            for c in 0..m {
+                let k = c + max_shift;
+                for i in 0..4 {
+                    omega[(i, c)] = data.mu[k][i];
+                    omega[(4 + i, c)] = data.u[k - d][i];
+                    target[(i, c)] = data.mu[k + 1][i];
+                }
+            }
+            let (_, s, _) = sorted_svd(&omega);
+            let r = select_rank(&s, 8, m, RankSelection::Full, 0.0);
+            let phi = dmd_solve(&target, &omega, r);
+            let resid = &target - phi * &omega;
+            (d, (resid.norm_squared() / (4 * m) as f64).sqrt())
+        })
+        .collect()
+}

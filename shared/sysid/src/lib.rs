@@ -30,7 +30,7 @@ pub mod rank;
 pub mod validate;
 
 pub use data::{CSV_COLUMNS, Dataset};
-pub use dmdc::{Derivative, DmdcFit, DmdcOptions, identify_dmdc};
+pub use dmdc::{Derivative, DmdcFit, DmdcOptions, dead_time_scan, identify_dmdc};
 pub use el::{ElFit, ElOptions, ElParam, Identifiability, ZetaBound, identify_el};
 pub use excitation::{Excitation, ExcitationSpec, InputLimits, SignalKind};
 pub use rank::RankSelection;

@@ -267,3 +267,19 @@ fn el_bounds_are_enforced_by_clarabel() {
         assert!(bad.parse::<ZetaBound>().is_err(), "{bad}");
     }
 }
+
+#[test]
+fn the_dead_time_scan_finds_a_delay_of_two_samples() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let sys = random_system(&mut rng);
+    let data = exact_data(&sys, 400, 0.1, &mut rng, false);
+    // Delay the commands' effect by two samples: the logged command at k acts from k + 2.
+    let mut delayed = data.clone();
+    for k in 0..data.len() {
+        delayed.u[k] = data.u[(k + 2).min(data.len() - 1)];
+    }
+    let scan = hexa_sysid::dead_time_scan(&delayed, 4);
+    let best = scan.iter().min_by(|a, b| a.1.total_cmp(&b.1)).map(|b| b.0);
+    assert_eq!(best, Some(2), "{scan:?}");
+    assert!(scan[2].1 < 1e-9 && scan[0].1 > 1e-3, "{scan:?}");
+}
