@@ -49,6 +49,26 @@ impl Rows {
         &self.soft_columns
     }
 
+    /// Every soft slot `idx = (k−1)·m + j` with its stage `k = 1..N` (no division per row).
+    pub(super) fn slots(&self) -> impl Iterator<Item = (usize, usize)> + use<> {
+        let m = self.m;
+        (1..=self.n).flat_map(move |k| ((k - 1) * m..k * m).map(move |idx| (idx, k)))
+    }
+
+    /// `gᵀx` of soft slot `idx`, over the soft columns only.
+    pub(super) fn g_dot(&self, idx: usize, x: &State) -> f64 {
+        let g = &self.g[idx];
+        self.soft_columns.iter().map(|&c| g[c] * x[c]).sum()
+    }
+
+    /// `out += scale · g` of soft slot `idx`, over the soft columns only.
+    pub(super) fn add_g(&self, idx: usize, scale: f64, out: &mut State) {
+        let g = &self.g[idx];
+        for &c in &self.soft_columns {
+            out[c] += scale * g[c];
+        }
+    }
+
     /// All rows.
     pub(super) fn count(&self) -> usize {
         INPUT_ROWS * self.n + 2 * self.n * self.m
@@ -100,10 +120,9 @@ impl Rows {
                 out[Self::input(k, RATE_HI, i)] = one * qp.du_max[i] - d;
             }
         }
-        for idx in 0..self.n * self.m {
-            let k = idx / self.m + 1;
+        for (idx, k) in self.slots() {
             let r = self.soft(idx);
-            out[r] = self.g[idx].dot(&x[k]) + s[idx] - one * self.h[idx];
+            out[r] = self.g_dot(idx, &x[k]) + s[idx] - one * self.h[idx];
             out[r + 1] = s[idx];
         }
     }
@@ -126,10 +145,9 @@ impl Rows {
                 }
             }
         }
-        for idx in 0..self.n * self.m {
-            let k = idx / self.m + 1;
+        for (idx, k) in self.slots() {
             let r = self.soft(idx);
-            gx[k] += self.g[idx] * v[r];
+            self.add_g(idx, v[r], &mut gx[k]);
             gs[idx] += v[r] + v[r + 1];
         }
     }

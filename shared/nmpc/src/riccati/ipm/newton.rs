@@ -48,8 +48,7 @@ impl Ipm {
         for k in 0..=self.n {
             self.hess[k].qx = nalgebra::SMatrix::from_diagonal(&qp.q_diag[k]);
         }
-        for idx in 0..self.n * self.m {
-            let k = idx / self.m + 1;
+        for (idx, k) in self.rows.slots() {
             let r = self.rows.soft(idx);
             let (s1, s2) = (sigma[r], sigma[r + 1]);
             let g = &self.rows.g[idx];
@@ -113,7 +112,7 @@ impl Ipm {
     /// The Newton direction for the complementarity residual in `self.rc` (`Δy` only when
     /// `costate`).
     pub(super) fn direction(&mut self, qp: &OcpQp, d: &mut Iterate, costate: bool) {
-        let (n, m) = (self.n, self.m);
+        let n = self.n;
         let it = &self.it;
         for ((g, (rc, rp)), (lam, inv)) in self
             .gamma
@@ -128,11 +127,11 @@ impl Ipm {
         self.gs.copy_from_slice(&self.rd_s);
         self.rows
             .add_transpose(&self.gamma, &mut self.gx, &mut self.gu, &mut self.gs);
-        for idx in 0..n * m {
-            let k = idx / m + 1;
+        for (idx, k) in self.rows.slots() {
             let r = self.rows.soft(idx);
             let (s1, s2) = (self.sigma[r], self.sigma[r + 1]);
-            self.gx[k] -= self.rows.g[idx] * (s1 * self.gs[idx] / (s1 + s2));
+            self.rows
+                .add_g(idx, -s1 * self.gs[idx] / (s1 + s2), &mut self.gx[k]);
         }
         for k in 0..n {
             self.chat[k] = -self.re[k];
@@ -152,11 +151,10 @@ impl Ipm {
                 dy: costate.then_some(&mut d.y[..]),
             },
         );
-        for idx in 0..n * m {
-            let k = idx / m + 1;
+        for (idx, k) in self.rows.slots() {
             let r = self.rows.soft(idx);
             let (s1, s2) = (self.sigma[r], self.sigma[r + 1]);
-            d.s[idx] = -(s1 * self.rows.g[idx].dot(&d.x[k]) + self.gs[idx]) / (s1 + s2);
+            d.s[idx] = -(s1 * self.rows.g_dot(idx, &d.x[k]) + self.gs[idx]) / (s1 + s2);
         }
         self.rows.eval(qp, (&d.x, &d.u, &d.s), false, &mut d.t);
         for ((dt, dlam), ((rp, rc), (lam, inv))) in d.t.iter_mut().zip(d.lam.iter_mut()).zip(

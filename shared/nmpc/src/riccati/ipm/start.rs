@@ -23,9 +23,8 @@ impl Ipm {
             it.x[k + 1] = qp.a[k] * it.x[k] + qp.b[k] * u0 + qp.c[k];
             it.y[k] = State::zeros();
         }
-        for idx in 0..self.n * self.m {
-            let k = idx / self.m + 1;
-            let short = self.rows.h[idx] - self.rows.g[idx].dot(&it.x[k]);
+        for (idx, k) in self.rows.slots() {
+            let short = self.rows.h[idx] - self.rows.g_dot(idx, &it.x[k]);
             it.s[idx] = short.max(0.0) + 1.0;
         }
         self.rows.eval(qp, (&it.x, &it.u, &it.s), true, &mut it.t);
