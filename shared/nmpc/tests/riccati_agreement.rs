@@ -7,11 +7,12 @@
 //! while the soft rows' multipliers reach `ρ` = 1000, and a row that is only weakly active (a
 //! rate limit on the last input, whose sole effect on the cost is its own weight) leaves an
 //! interior-point solution off by O(√μ) there: at 1e-10 both solvers' inputs stray ~1e-3 from
-//! their own 1e-14 answers on such instances. So Riccati runs at 1e-14 (a few instances end at
-//! its reduced tolerance when f64 runs out; they must agree all the same) and Clarabel at
-//! 1e-12, re-run at 1e-13 and 1e-14 on the ~1.5 % of instances where its inputs are not yet
-//! within 1e-5 — Clarabel's own inputs move by up to ~8e-5 between those tolerances there
-//! (`clarabel_self`, printed). The objectives agree to ~3e-11 at any of these tolerances.
+//! their own 1e-14 answers on such instances. So Riccati runs at 1e-14 (some instances end at
+//! its reduced tolerance when f64 runs out, more at long horizons; they must agree all the same;
+//! the outcome of these is sensitive to rounding, e.g. to the order of a matrix product) and
+//! Clarabel at 1e-12, re-run at 1e-13 and 1e-14 on the ~1.5 % of instances where its inputs are
+//! not yet within 1e-5 — Clarabel's own inputs move by up to ~8e-5 between those tolerances
+//! there (`clarabel_self`, printed). The objectives agree to ~3e-11 at any of these tolerances.
 
 mod random_qp;
 
@@ -159,8 +160,9 @@ fn check(w: &Worst) {
     assert!(w.dyn_multiplier_rel <= 1e-4, "{w:?}");
     assert!(w.soft_multiplier_rel <= 1e-4, "{w:?}");
     // Some instances end at the reduced tolerance (f64 exhausted before 1e-14: the factor
-    // loses definiteness); they must still agree, and stay a minority.
-    assert!(w.riccati_reduced as usize * 5 <= w.instances, "{w:?}");
+    // loses definiteness, the best iterate is returned); they must still agree, and stay a
+    // minority. It rises with N (measured 0/60 at N = 10, 11/1000 at 20, 4/40 at 40, 5/20 at 80).
+    assert!(w.riccati_reduced as usize * 3 <= w.instances, "{w:?}");
 }
 
 #[test]

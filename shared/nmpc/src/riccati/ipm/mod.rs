@@ -29,6 +29,8 @@ mod refine;
 mod residuals;
 mod start;
 
+use residuals::Measures;
+
 use super::factor::{DynamicsShape, NotPositiveDefinite, Riccati, StageHessian};
 use super::rows::Rows;
 use crate::ocp_qp::{OcpQp, QpError, QpStats};
@@ -101,6 +103,12 @@ pub(super) struct Ipm {
     hess: Vec<StageHessian>,
     riccati: Riccati,
     refinement: Refinement,
+    /// The best iterate within the reduced tolerance so far, its score and objective.
+    best: Iterate,
+    best_score: f64,
+    best_objective: f64,
+    /// How the products with `Aₖ` are formed for the QP being solved.
+    shape: DynamicsShape,
     inv_t: Vec<f64>,
     inv_lam: Vec<f64>,
     /// `(x̂, u_prev)` of the last solved QP: a QP with the same pair is the next SQP iteration
@@ -147,6 +155,10 @@ impl Ipm {
             chat: vec![State::zeros(); n],
             hess: vec![StageHessian::zero(); n + 1],
             riccati: Riccati::new(n),
+            shape: DynamicsShape::Dense,
+            best: Iterate::new(n, m, nr),
+            best_score: f64::INFINITY,
+            best_objective: 0.0,
             refinement: Refinement {
                 enabled: false,
                 x: vec![State::zeros(); n + 1],
@@ -181,7 +193,8 @@ impl Ipm {
     ) -> Result<(QpStats, f64), QpError> {
         self.refinement.enabled = refine;
         self.rows.load(qp);
-        self.riccati.set_shape(DynamicsShape::of(&qp.a));
+        self.shape = DynamicsShape::of(&qp.a);
+        self.riccati.set_shape(self.shape);
         self.data_scales(qp);
         let warm = self
             .last
@@ -215,12 +228,16 @@ impl Ipm {
     ) -> Result<(QpStats, f64), QpError> {
         let reduced = tolerance.sqrt().min(1e-4).max(tolerance);
         let mut iterations = 0;
+        self.best_score = f64::INFINITY;
         loop {
             let measures = self.residuals(qp, reduced);
             if !measures.is_finite() {
-                return Err(QpError::Numerical(format!(
-                    "non-finite residuals after {iterations} iterations"
-                )));
+                return self.best_or(
+                    iterations,
+                    QpError::Numerical(format!(
+                        "non-finite residuals after {iterations} iterations"
+                    )),
+                );
             }
             if measures.within(tolerance) {
                 let stats = QpStats {
@@ -229,49 +246,73 @@ impl Ipm {
                 };
                 return self.finite_solution(stats, measures.objective);
             }
+            // Near the solution `λ/t` spans more than f64 resolves and a step can make the dual
+            // residual worse; the best iterate within the reduced tolerance is kept, and returned
+            // (as `reduced_accuracy`) if the method stops short of the tolerance.
+            if measures.within(reduced) && measures.score() < self.best_score {
+                self.keep_best(&measures);
+            }
             if iterations >= max_iterations {
-                if measures.within(reduced) {
-                    let stats = QpStats {
-                        iterations,
-                        reduced_accuracy: true,
-                    };
-                    return self.finite_solution(stats, measures.objective);
-                }
-                return Err(QpError::Limit(format!(
-                    "{iterations} iterations: primal {:.1e}, dual {:.1e}, gap {:.1e}",
-                    measures.primal, measures.dual, measures.gap
-                )));
+                return self.best_or(
+                    iterations,
+                    QpError::Limit(format!(
+                        "{iterations} iterations: primal {:.1e}, dual {:.1e}, gap {:.1e}",
+                        measures.primal, measures.dual, measures.gap
+                    )),
+                );
             }
             self.build_hessians(qp);
-            // Near the solution `λ/t` spans more than f64 resolves; the iterate is then as good
-            // as this precision allows, and it is returned when it meets the reduced tolerance.
-            let reduced_stats = QpStats {
-                iterations,
-                reduced_accuracy: true,
-            };
             if let Err(NotPositiveDefinite { stage }) =
                 self.riccati.factorise(&qp.a, &qp.b, &self.hess)
             {
-                if measures.within(reduced) {
-                    return self.finite_solution(reduced_stats, measures.objective);
-                }
-                return Err(QpError::Numerical(format!(
-                    "ill-conditioned: the Riccati factor lost positive definiteness at stage \
-                     {stage} (iteration {iterations})"
-                )));
+                return self.best_or(
+                    iterations,
+                    QpError::Numerical(format!(
+                        "ill-conditioned: the Riccati factor lost positive definiteness at stage \
+                         {stage} (iteration {iterations}; primal {:.1e}, dual {:.1e}, gap {:.1e})",
+                        measures.primal, measures.dual, measures.gap
+                    )),
+                );
             }
             let alpha = self.predictor_corrector(qp);
             if !(alpha.is_finite() && alpha >= MIN_STEP) {
-                if measures.within(reduced) {
-                    return self.finite_solution(reduced_stats, measures.objective);
-                }
-                return Err(QpError::Numerical(format!(
-                    "no progress: step {alpha:.1e} at iteration {iterations}"
-                )));
+                return self.best_or(
+                    iterations,
+                    QpError::Numerical(format!(
+                        "no progress: step {alpha:.1e} at iteration {iterations}"
+                    )),
+                );
             }
             self.take_step(alpha);
             iterations += 1;
         }
+    }
+
+    /// Copies the iterate as the best one within the reduced tolerance.
+    fn keep_best(&mut self, measures: &Measures) {
+        let (b, it) = (&mut self.best, &self.it);
+        b.x.copy_from_slice(&it.x);
+        b.u.copy_from_slice(&it.u);
+        b.s.copy_from_slice(&it.s);
+        b.y.copy_from_slice(&it.y);
+        b.t.copy_from_slice(&it.t);
+        b.lam.copy_from_slice(&it.lam);
+        self.best_score = measures.score();
+        self.best_objective = measures.objective;
+    }
+
+    /// The best iterate within the reduced tolerance as a `reduced_accuracy` solution, or
+    /// `error` when there is none.
+    fn best_or(&mut self, iterations: u32, error: QpError) -> Result<(QpStats, f64), QpError> {
+        if !self.best_score.is_finite() {
+            return Err(error);
+        }
+        std::mem::swap(&mut self.it, &mut self.best);
+        let stats = QpStats {
+            iterations,
+            reduced_accuracy: true,
+        };
+        self.finite_solution(stats, self.best_objective)
     }
 
     /// The solution in `self.it`, unless any of it is not finite (the residual norms ignore a

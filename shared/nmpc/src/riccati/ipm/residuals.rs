@@ -27,6 +27,13 @@ impl Measures {
             && self.gap <= tol * self.objective.abs().max(1.0)
     }
 
+    /// The worst of the three tests' ratios (≤ tol ⇔ `within(tol)`).
+    pub(super) fn score(&self) -> f64 {
+        (self.primal / self.primal_scale)
+            .max(self.dual / self.dual_scale)
+            .max(self.gap / self.objective.abs().max(1.0))
+    }
+
     /// No residual is infinite or NaN (the returned solution is checked separately).
     pub(super) fn is_finite(&self) -> bool {
         self.primal.is_finite() && self.dual.is_finite() && self.gap.is_finite()
@@ -53,7 +60,7 @@ impl Ipm {
         let scaled = gap <= loosest * objective.abs().max(1.0);
         let mut primal_scale = self.primal_data_scale;
         for k in 0..n {
-            let ax = qp.a[k] * it.x[k] + qp.b[k] * it.u[k];
+            let ax = self.shape.a_v(&qp.a[k], &it.x[k]) + qp.b[k] * it.u[k];
             self.re[k] = it.x[k + 1] - ax - qp.c[k];
             primal = primal.max(self.re[k].amax());
             if scaled {
@@ -75,7 +82,7 @@ impl Ipm {
             let qx = qp.q_diag[k].component_mul(&it.x[k]);
             let mut ety = it.y[k - 1];
             if k < n {
-                ety -= qp.a[k].tr_mul(&it.y[k]);
+                ety -= self.shape.at_v(&qp.a[k], &it.y[k]);
             }
             self.rd_x[k] = qx + qp.q[k] + ety - self.gx[k];
             dual = dual.max(self.rd_x[k].amax());
