@@ -78,10 +78,12 @@ impl Figure for ValidationPlot<'_> {
             chart
                 .draw_series(LineSeries::new(
                     self.t.iter().zip(self.measured).map(|(t, v)| (*t, v[c])),
-                    REFERENCE.mix(0.7).stroke_width(1),
+                    // A wide light band under the models' lines, so both stay visible where
+                    // they coincide.
+                    REFERENCE.mix(0.3).stroke_width(5),
                 ))?
                 .label("measured")
-                .legend(legend_line(REFERENCE, 2));
+                .legend(legend_line(REFERENCE.mix(0.3), 5));
             for (i, m) in self.models.iter().enumerate() {
                 let color = render::series(i);
                 chart
