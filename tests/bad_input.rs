@@ -365,8 +365,10 @@ fn bad_commands_never_reach_the_plant() {
         .iter()
         .map(|s| (s.x[0] - x0[0]).abs() + (s.x[1] - x0[1]).abs() + (s.x[2] - x0[2]).abs())
         .fold(0.0, f64::max);
+    // (The first 0.3 s are within the watchdog's timeout of the start.)
     let never_ok = seen
         .health_of(ServiceKind::PlantSim)
+        .filter(|h| h.stamp_s > 0.31)
         .all(|h| h.state().is_ok_and(|s| s != HealthState::Ok));
     eprintln!(
         "FIGURE bad-commands: {malformed} malformed commands counted {}, 40 non-finite decoded \
