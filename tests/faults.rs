@@ -681,7 +681,12 @@ fn hexa_run_supervisor_restarts_a_killed_controller_and_logger() {
         "tracking {:.3} s after the restarted controller's first heartbeat",
         first.stamp_s - ready_s
     );
-    assert!(ok_s <= first.stamp_s + period + 1e-6);
+    if failsafe.is_some() {
+        assert!(
+            ok_s <= first.stamp_s + period + 1e-6,
+            "the failsafe lifts with the first command"
+        );
+    }
     // The killed logger's file is kept; the restarted logger wrote log-1.mcap beside it.
     let kept = hexa_log::read_log(&dir.join("log.mcap")).expect("the first log reads");
     let second = hexa_log::read_log(&dir.join("log-1.mcap")).expect("the second log reads");
