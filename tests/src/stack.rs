@@ -181,10 +181,10 @@ impl Stack {
     pub fn stop_all(&mut self) -> Vec<&'static str> {
         let mut failed = Vec::new();
         for name in ["plant-sim", "controller", "obstacle-gen", "logger"] {
-            if let Some(p) = self.procs.remove(name) {
-                if !p.terminate().expect("terminates").success() {
-                    failed.push(name);
-                }
+            if let Some(p) = self.procs.remove(name)
+                && !p.terminate().expect("terminates").success()
+            {
+                failed.push(name);
             }
         }
         failed
