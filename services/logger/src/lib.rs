@@ -74,6 +74,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let bus = Bus::open(&args.transport.apply(base)?, "logger")?;
     let out = output_path(&args.out);
     let mut rec = Recorder::create(&out, Duration::from_secs_f64(args.flush_s.max(0.01)))?;
+    if let Some(path) = &args.scenario {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("reading the scenario {}: {e}", path.display()))?;
+        rec.record_scenario(path, &text)?;
+    }
     let mut true_state = Tap::new(&bus, topics::TRUE_STATE)?;
     let mut state = Tap::new(&bus, topics::STATE)?;
     let mut command = Tap::new(&bus, topics::COMMAND)?;
