@@ -235,7 +235,8 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         .filter(|s| s.failed)
         .map(|s| s.name)
         .collect();
-    let recorded = hexa_log::read_log(&log)?;
+    // A restarted logger continues in log-1.mcap, …: the metrics take every file.
+    let recorded = hexa_log::read_run_logs(&log)?;
     let metrics = hexa_report::metrics_from_log(&scenario.spec, &recorded);
     println!("{}", metrics.summary());
     println!("log: {}", log.display());

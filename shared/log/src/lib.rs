@@ -12,7 +12,7 @@ mod read;
 mod schema;
 mod write;
 
-pub use read::{Log, LogError, read_log};
+pub use read::{Log, LogError, read_log, read_run_logs};
 pub use write::{Recorder, RecorderError};
 
 /// The metadata record holding the scenario a run flew: keys [`SCENARIO_PATH_KEY`] (the file

@@ -50,6 +50,28 @@ pub struct Log {
     pub complete: bool,
 }
 
+/// Reads a run's log at `path` together with the files a restarted logger wrote beside it
+/// (`<stem>-1.mcap`, `<stem>-2.mcap`, … while they exist), merged in time order.
+pub fn read_run_logs(path: &Path) -> Result<Log, LogError> {
+    let mut log = read_log(path)?;
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let ext = path.extension().map(|e| e.to_string_lossy().into_owned());
+    if let Some(stem) = stem {
+        for n in 1.. {
+            let name = match &ext {
+                Some(e) => format!("{stem}-{n}.{e}"),
+                None => format!("{stem}-{n}"),
+            };
+            let next = path.with_file_name(name);
+            if !next.exists() {
+                break;
+            }
+            log.append(read_log(&next)?);
+        }
+    }
+    Ok(log)
+}
+
 /// Reads every whole message of the log at `path`.
 pub fn read_log(path: &Path) -> Result<Log, LogError> {
     let bytes = std::fs::read(path).map_err(|source| LogError::Io {
@@ -92,6 +114,29 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
 }
 
 impl Log {
+    /// Appends the messages of `later`, a log written after this one by the same run (a
+    /// restarted logger's file), keeping every topic in time order.
+    pub fn append(&mut self, later: Log) {
+        fn join<T>(a: &mut Vec<T>, b: Vec<T>, stamp: impl Fn(&T) -> f64) {
+            a.extend(b);
+            a.sort_by(|x, y| stamp(x).total_cmp(&stamp(y)));
+        }
+        join(&mut self.state, later.state, |m| m.stamp_s);
+        join(&mut self.true_state, later.true_state, |m| m.stamp_s);
+        join(&mut self.command, later.command, |m| m.stamp_s);
+        join(&mut self.obstacles, later.obstacles, |m| m.stamp_s);
+        join(&mut self.telemetry, later.telemetry, |m| m.stamp_s);
+        join(&mut self.health, later.health, |m| m.stamp_s);
+        for (topic, n) in later.counts {
+            *self.counts.entry(topic).or_insert(0) += n;
+        }
+        for (name, entries) in later.metadata {
+            self.metadata.entry(name).or_insert(entries);
+        }
+        self.unreadable += later.unreadable;
+        self.complete &= later.complete;
+    }
+
     /// The scenario text the run recorded, with the path it was loaded from.
     pub fn scenario(&self) -> Option<(&str, &str)> {
         let m = self.metadata.get(crate::SCENARIO_METADATA)?;

@@ -98,9 +98,10 @@ pub struct Run {
 }
 
 impl Run {
-    /// Reads the log at `log_path` and the scenario from `source`.
+    /// Reads the log at `log_path` (with the files a restarted logger wrote beside it, see
+    /// [`hexa_log::read_run_logs`]) and the scenario from `source`.
     pub fn load(log_path: &Path, source: &RunSource) -> Result<Self, ReportError> {
-        let log = hexa_log::read_log(log_path)?;
+        let log = hexa_log::read_run_logs(log_path)?;
         let spec = scenario(&log, log_path, source)?;
         if log.true_state.is_empty() {
             return Err(ReportError::Empty(log_path.to_path_buf()));
