@@ -9,7 +9,8 @@ use std::time::Duration;
 fn write(path: &Path, times: &[f64], scenario: bool) {
     let mut rec = Recorder::create(path, Duration::from_secs(1)).expect("create");
     if scenario {
-        rec.record_scenario(Path::new("s.toml"), "name = \"x\"").expect("metadata");
+        rec.record_scenario(Path::new("s.toml"), "name = \"x\"")
+            .expect("metadata");
     }
     for (i, &t) in times.iter().enumerate() {
         let s = VehicleState::new(t, i as u64, [t; 8], StateSource::True);
