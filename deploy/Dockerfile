@@ -23,10 +23,11 @@ RUN if [ ! -x target/release/hexa ]; then \
 # --- runtime: slim Debian, the binary, the shipped configuration ------------------------------
 FROM ${BASE} AS runtime
 # One unprivileged user for every service: iceoryx2 shared memory across containers needs the
-# same uid in all of them (and the shared /dev/shm and /tmp/iceoryx2, see deploy/compose.yaml).
+# same uid in all of them (and the shared /dev/shm and /tmp/iceoryx2, see deploy/compose.yaml;
+# a new volume at /tmp/iceoryx2 takes this directory's owner).
 RUN useradd --uid 10001 --user-group --no-create-home --home-dir /var/lib/hexa hexa \
-    && mkdir -p /var/lib/hexa /log /etc/hexa/certs \
-    && chown hexa:hexa /var/lib/hexa /log
+    && mkdir -p /var/lib/hexa /log /etc/hexa/certs /tmp/iceoryx2 \
+    && chown hexa:hexa /var/lib/hexa /log /tmp/iceoryx2
 COPY --from=builder /src/target/release/hexa /usr/local/bin/hexa
 COPY --from=builder /src/deploy/scenarios /etc/hexa/scenarios
 COPY --from=builder /src/deploy/models /etc/hexa/models

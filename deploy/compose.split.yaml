@@ -35,19 +35,24 @@ services:
     <<: *service
     command: ["bridge", "--node", "air-bridge",
               "--config", "/etc/hexa/bridge/air-ctl-${HEXA_CONTROLLER:-ground}.toml"]
-    volumes: [air-shm:/dev/shm, air-iox:/tmp/iceoryx2, "${HEXA_CERTS}/air:/etc/hexa/certs:ro"]
+    volumes: [air-iox:/tmp/iceoryx2, "${HEXA_CERTS}/air:/etc/hexa/certs:ro"]
+    ipc: "service:air-logger"
     networks: [air]
-    depends_on: [router]
+    depends_on: [router, air-logger]
   air-logger:
     <<: *service
     command: ["logger", "--out", "/log/air.mcap", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
-    volumes: [air-shm:/dev/shm, air-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    volumes: [air-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    # Holds the air host's IPC namespace and /dev/shm, which the air services join.
+    ipc: shareable
+    shm_size: 268435456
     network_mode: none
   plant-sim:
     <<: *service
     command: ["plant-sim", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
-    volumes: [air-shm:/dev/shm, air-iox:/tmp/iceoryx2]
+    volumes: [air-iox:/tmp/iceoryx2]
+    ipc: "service:air-logger"
     network_mode: none
     depends_on: [air-bridge, air-logger, controller, ground-bridge]
 
@@ -55,27 +60,35 @@ services:
   controller:
     <<: *service
     command: ["controller", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
-    volumes: ["${HEXA_CONTROLLER_HOST:-ground}-shm:/dev/shm", "${HEXA_CONTROLLER_HOST:-ground}-iox:/tmp/iceoryx2"]
+    volumes: ["${HEXA_CONTROLLER_HOST:-ground}-iox:/tmp/iceoryx2"]
+    ipc: "service:${HEXA_CONTROLLER_IPC:-logger}"
     network_mode: none
+    depends_on: [logger, air-logger]
 
   # ---- ground: the ground station ---------------------------------------------------------
   ground-bridge:
     <<: *service
     command: ["bridge", "--node", "ground-bridge",
               "--config", "/etc/hexa/bridge/ground-ctl-${HEXA_CONTROLLER:-ground}.toml"]
-    volumes: [ground-shm:/dev/shm, ground-iox:/tmp/iceoryx2, "${HEXA_CERTS}/ground:/etc/hexa/certs:ro"]
+    volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_CERTS}/ground:/etc/hexa/certs:ro"]
+    ipc: "service:logger"
     networks: [ground]
-    depends_on: [router]
+    depends_on: [router, logger]
   obstacle-gen:
     <<: *service
     command: ["obstacle-gen", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
-    volumes: [ground-shm:/dev/shm, ground-iox:/tmp/iceoryx2]
+    volumes: [ground-iox:/tmp/iceoryx2]
+    ipc: "service:logger"
     network_mode: none
+    depends_on: [logger]
   logger:
     <<: *service
     command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
-    volumes: [ground-shm:/dev/shm, ground-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    # Holds the ground host's IPC namespace and /dev/shm.
+    ipc: shareable
+    shm_size: 268435456
     network_mode: none
 
 networks:
@@ -85,11 +98,5 @@ networks:
     internal: true
 
 volumes:
-  air-shm:
-    driver_opts: { type: tmpfs, device: tmpfs, o: "size=268435456,mode=1777" }
-  air-iox:
-    driver_opts: { type: tmpfs, device: tmpfs, o: "size=16777216,mode=1777" }
-  ground-shm:
-    driver_opts: { type: tmpfs, device: tmpfs, o: "size=268435456,mode=1777" }
-  ground-iox:
-    driver_opts: { type: tmpfs, device: tmpfs, o: "size=16777216,mode=1777" }
+  air-iox: {}
+  ground-iox: {}

@@ -1,5 +1,6 @@
 # One host: the four services, each in its own container, over iceoryx2 shared memory across
-# containers (one /dev/shm and one /tmp/iceoryx2 shared by all, the same uid everywhere).
+# containers: one IPC namespace and /dev/shm (the logger's, 256 MB) and one /tmp/iceoryx2
+# volume shared by all, the same uid everywhere.
 #
 #   deploy/build-image.sh                      # or: docker build -f deploy/Dockerfile -t hexa:local .
 #   HEXA_LOG_DIR=$PWD/runs/compose docker-compose -f deploy/compose.yaml up
@@ -15,17 +16,21 @@ x-service: &service
   restart: "no"
   init: false
   volumes:
-    - shm:/dev/shm
     - iox:/tmp/iceoryx2
   network_mode: none
+  # The logger's IPC namespace and /dev/shm (shared tmpfs volumes mounted by containers that
+  # start together sometimes left them on different file systems: UnableToGenerateUniqueNodeId).
+  ipc: "service:logger"
 
 services:
   logger:
     <<: *service
     command: ["logger", "--out", "/log/log.mcap", "--config", "/etc/hexa/services/default.toml",
               "--scenario", "${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}"]
+    # Holds the IPC namespace and /dev/shm every other service joins (Docker's default is 64 MB).
+    ipc: shareable
+    shm_size: 268435456
     volumes:
-      - shm:/dev/shm
       - iox:/tmp/iceoryx2
       - ${HEXA_LOG_DIR:-./runs}:/log
   controller:
@@ -46,8 +51,4 @@ services:
 
 
 volumes:
-  # Docker's default /dev/shm is 64 MB per container and private: one tmpfs shared by all.
-  shm:
-    driver_opts: { type: tmpfs, device: tmpfs, o: "size=268435456,mode=1777" }
-  iox:
-    driver_opts: { type: tmpfs, device: tmpfs, o: "size=16777216,mode=1777" }
+  iox: {}
