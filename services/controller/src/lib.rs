@@ -46,6 +46,10 @@ pub struct Args {
     /// plant has hovered, so planning restarts from a zero last command.
     #[arg(long, default_value_t = 0.3)]
     pub plant_command_timeout_s: f64,
+    /// Real time: wall seconds to wait for the obstacle set stamped with the state's time
+    /// before planning on the newest one.
+    #[arg(long, default_value_t = 0.005)]
+    pub obstacle_grace_s: f64,
     /// Lockstep: wall seconds to wait for the obstacle set of a state.
     #[arg(long, default_value_t = 10.0)]
     pub lockstep_wait_s: f64,
@@ -159,8 +163,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     obstacles = Some(o);
                 }
             }
-        } else if let Some(o) = obstacle_sub.drain()? {
-            obstacles = Some(o);
+        } else {
+            if let Some(o) = obstacle_sub.drain()? {
+                obstacles = Some(o);
+            }
+            // obstacle-gen answers the same state: a moment's wait for its set beats planning
+            // on last period's (a fast solve otherwise wins that race most ticks).
+            let grace = if args.obstacle_grace_s.is_finite() {
+                args.obstacle_grace_s.clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let grace_until = Instant::now() + Duration::from_secs_f64(grace);
+            while obstacles.is_none_or(|o| o.stamp_s < t) && !stop.is_set() {
+                let left = grace_until.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    break;
+                }
+                if let Some(o) = obstacle_sub.recv_timeout(left)? {
+                    obstacles = Some(o);
+                }
+            }
         }
         let (obstacle_age_s, degraded) = match &obstacles {
             Some(o) => {
