@@ -389,7 +389,7 @@ fn check_flight(name: &str, log: &Path) -> hexa_sim::Metrics {
 }
 
 /// Flies a whole deployment: up, the plant's run to its end, down, then the log's figures.
-fn fly(mut d: Deployment, log: &str, containers: usize) {
+fn fly(d: &mut Deployment, log: &str, containers: usize) {
     d.up();
     let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
     assert_eq!(plant, 0, "plant-sim exit code");
@@ -402,10 +402,19 @@ fn one_host_compose_flies_paper_sim() {
     if !docker_ready() {
         return;
     }
-    fly(
-        Deployment::new("onehost", "compose.yaml", None),
-        "log.mcap",
-        4,
+    let mut d = Deployment::new("onehost", "compose.yaml", None);
+    fly(&mut d, "log.mcap", 4);
+    // The README's next step: `hexa report` on the compose log (its scenario is recorded).
+    let report = d.dir.join("report");
+    run(Command::new(hexa_tests::hexa_exe())
+        .arg("report")
+        .arg(d.log("log.mcap"))
+        .arg("--out")
+        .arg(&report)
+        .stdout(Stdio::null()));
+    assert!(
+        report.join("metrics.json").exists(),
+        "hexa report wrote no metrics.json"
     );
 }
 
@@ -414,13 +423,13 @@ fn split_ground_controller_flies_paper_sim() {
     if !docker_ready() {
         return;
     }
-    let d = Deployment::new(
+    let mut d = Deployment::new(
         "splitground",
         "compose.split.yaml",
         Some("split-ground.env"),
     );
     d.make_certs();
-    fly(d, "ground.mcap", 8);
+    fly(&mut d, "ground.mcap", 8);
 }
 
 #[test]
@@ -428,13 +437,13 @@ fn split_onboard_controller_flies_paper_sim() {
     if !docker_ready() {
         return;
     }
-    let d = Deployment::new(
+    let mut d = Deployment::new(
         "splitonboard",
         "compose.split.yaml",
         Some("split-onboard.env"),
     );
     d.make_certs();
-    fly(d, "ground.mcap", 8);
+    fly(&mut d, "ground.mcap", 8);
 }
 
 /// A command marker (u\[0\]) no controller produces: what the rogues publish.
