@@ -275,6 +275,9 @@ impl Deployment {
     /// `compose down`: the exit code of every container that stopped during the test, read
     /// from the engine's `die` events (the containers are gone afterwards).
     fn down(&mut self) -> Vec<(String, i64)> {
+        // Every container's output, kept with the logs (a failed test keeps its folder).
+        let logs = self.compose(&["logs", "--no-color", "--timestamps"]);
+        let _ = std::fs::write(self.dir.join("compose.log"), &logs.stdout);
         self.compose(&["down", "-v", "--timeout", "20"]);
         self.down = true;
         let until = now_ns() / 1_000_000_000 + 1;
