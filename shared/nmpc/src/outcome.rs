@@ -63,3 +63,27 @@ pub struct Telemetry {
     /// Obstacles refused as invalid (non-finite, negative radius).
     pub obstacles_rejected: u32,
 }
+
+impl Telemetry {
+    /// The figures of a tick that ran no solve (a refused state, an excitation signal):
+    /// `outcome` and `mode` as given, zero time, iterations and residuals, no obstacles.
+    pub fn without_solve(outcome: TickOutcome, mode: CommandMode) -> Self {
+        Self {
+            outcome,
+            mode,
+            solve_time_s: 0.0,
+            sqp_iterations: 0,
+            qp_iterations: 0,
+            qp_failures: 0,
+            cost: 0.0,
+            max_slack: 0.0,
+            constraint_violation: 0.0,
+            min_predicted_clearance: f64::INFINITY,
+            primal_residual: 0.0,
+            dual_residual: 0.0,
+            min_step: 1.0,
+            obstacles_considered: 0,
+            obstacles_rejected: 0,
+        }
+    }
+}

@@ -101,23 +101,7 @@ pub fn telemetry(t: &Telemetry, meta: &TickMeta) -> ControllerTelemetry {
 /// The telemetry message of a tick whose state was refused (non-finite or stale): outcome
 /// `StateRefused`, mode hover, no solve.
 pub fn refused_telemetry(meta: &TickMeta) -> ControllerTelemetry {
-    let none = Telemetry {
-        outcome: TickOutcome::SolverFailure,
-        mode: hexa_nmpc::CommandMode::Hover,
-        solve_time_s: 0.0,
-        sqp_iterations: 0,
-        qp_iterations: 0,
-        qp_failures: 0,
-        cost: 0.0,
-        max_slack: 0.0,
-        constraint_violation: 0.0,
-        min_predicted_clearance: f64::INFINITY,
-        primal_residual: 0.0,
-        dual_residual: 0.0,
-        min_step: 1.0,
-        obstacles_considered: 0,
-        obstacles_rejected: 0,
-    };
+    let none = Telemetry::without_solve(TickOutcome::SolverFailure, hexa_nmpc::CommandMode::Hover);
     ControllerTelemetry {
         outcome: SolveOutcome::StateRefused.code(),
         mode: CommandMode::Hover.code(),

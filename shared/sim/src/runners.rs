@@ -142,23 +142,7 @@ pub struct ControllerRunner {
 
 /// The telemetry of an excitation tick: no solve, the command is the signal.
 fn excitation_telemetry() -> Telemetry {
-    Telemetry {
-        outcome: TickOutcome::Converged,
-        mode: CommandMode::Tracking,
-        solve_time_s: 0.0,
-        sqp_iterations: 0,
-        qp_iterations: 0,
-        qp_failures: 0,
-        cost: 0.0,
-        max_slack: 0.0,
-        constraint_violation: 0.0,
-        min_predicted_clearance: f64::INFINITY,
-        primal_residual: 0.0,
-        dual_residual: 0.0,
-        min_step: 1.0,
-        obstacles_considered: 0,
-        obstacles_rejected: 0,
-    }
+    Telemetry::without_solve(TickOutcome::Converged, CommandMode::Tracking)
 }
 
 impl ControllerRunner {
