@@ -16,6 +16,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -32,7 +33,7 @@ const MAX_NODES: usize = 32;
 const BUFFER: usize = 512;
 /// A late subscriber receives the last sample.
 const HISTORY: usize = 1;
-/// Shorter waits are not handed to iceoryx2 (see `IoxSubscriber::recv_timeout`).
+/// Shorter waits are not handed to the wait set (see `IoxSubscriber::recv_timeout`).
 const MIN_WAIT: Duration = Duration::from_micros(5);
 
 /// The iceoryx2 side of a process: its node in one domain.
@@ -173,9 +174,14 @@ impl IoxContext {
             .listener_builder()
             .create()
             .map_err(|e| BusError::iox("creating a listener", e))?;
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| BusError::iox("creating a wait set", e))?;
         Ok(IoxSubscriber {
             subscriber,
             listener,
+            waitset,
             _node: self.node.clone(),
         })
     }
@@ -210,9 +216,15 @@ impl<T: Message> IoxPublisher<T> {
 }
 
 /// Receives `T` from one topic, blocking on the topic's event service.
+///
+/// The wait goes through a [`WaitSet`] (the reactor's `select`/`epoll`, timed by high-resolution
+/// timers), not `Listener::timed_wait`: that one sets `SO_RCVTIMEO`, which the kernel rounds up
+/// to whole scheduler ticks — every timed wait lasted at least 8 ms on this machine (HZ = 250),
+/// so a plant pacing 2 ms substeps overslept and integrated them in bursts.
 pub(crate) struct IoxSubscriber<T: Message> {
     subscriber: Subscriber<Svc, T, ()>,
     listener: Listener<Svc>,
+    waitset: WaitSet<Svc>,
     _node: Arc<Node<Svc>>,
 }
 
@@ -237,20 +249,33 @@ impl<T: Message> IoxSubscriber<T> {
                 return Ok(Some(s));
             }
             let now = Instant::now();
-            // iceoryx2 passes the timeout to SO_RCVTIMEO in whole microseconds, where zero
-            // means "wait forever": never hand it less than a few microseconds.
+            // A wait shorter than a few microseconds is not worth a system call.
             if now + MIN_WAIT >= deadline {
                 return Ok(None);
             }
-            match self.listener.timed_wait(|_| {}, deadline - now) {
-                Ok(_) => {}
+            let woke = {
+                let _attached = self
+                    .waitset
+                    .attach_notification(&self.listener)
+                    .map_err(|e| BusError::iox("attaching the listener", e))?;
+                self.waitset.wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Stop,
+                    deadline - now,
+                )
+            };
+            match woke {
                 // A signal (SIGTERM, SIGINT) interrupted the wait: return so the caller can
                 // look at its stop flag.
-                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                Ok(WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest) => {
                     return self.try_recv();
                 }
+                Ok(_) => {}
                 Err(e) => return Err(BusError::iox("waiting", e)),
             }
+            // Consume the wake-ups, so the next wait blocks until a new one.
+            self.listener
+                .try_wait(|_| {})
+                .map_err(|e| BusError::iox("consuming wake-ups", e))?;
         }
     }
 }
