@@ -11,7 +11,9 @@
 //! **Clocks**: `lockstep` publishes state k and waits for the command answering it before
 //! integrating the period (a missing answer after `--lockstep-wait-s` wall seconds counts as
 //! a timeout: hover); `realtime` paces substeps on the wall clock (× `--speed`) and applies the
-//! newest command.
+//! newest command from its arrival. A plant process that was descheduled for longer than
+//! `--max-lag-ms` does not integrate the missed substeps in a burst (blind to commands, 5× as
+//! long in simulated time at `--speed 5`): its clock slips, and the slip is reported.
 
 #![warn(missing_docs)]
 
@@ -35,6 +37,11 @@ pub struct Args {
     /// Lockstep: wall seconds to wait for the command of a tick before treating it as missing.
     #[arg(long, default_value_t = 10.0)]
     pub lockstep_wait_s: f64,
+    /// Real time: when the plant finds itself this many wall milliseconds behind its
+    /// schedule (its process was descheduled), it re-bases its clock instead of integrating the
+    /// missed substeps in a burst that no command could answer; the slip is reported.
+    #[arg(long, default_value_t = 2.0)]
+    pub max_lag_ms: f64,
     /// Seconds to stay after the last message so subscribers can drain.
     #[arg(long, default_value_t = 1.0)]
     pub linger_s: f64,
@@ -86,6 +93,59 @@ impl Watchdog {
     }
 }
 
+/// Real-time pacing: simulated time `t` is due at wall `epoch + t / speed`. A plant that finds
+/// itself behind by more than `max_lag` moves the epoch instead of racing to catch up — the
+/// simulated physics pauses with the process, as a simulator's real-time factor drops below 1.
+struct Pacer {
+    epoch: Instant,
+    speed: f64,
+    max_lag: Duration,
+    slips: u64,
+    slipped: Duration,
+    started: Instant,
+}
+
+impl Pacer {
+    fn new(speed: f64, max_lag_ms: f64) -> Self {
+        let now = Instant::now();
+        Self {
+            epoch: now,
+            speed,
+            max_lag: Duration::from_secs_f64(max_lag_ms.max(0.0) * 1e-3),
+            slips: 0,
+            slipped: Duration::ZERO,
+            started: now,
+        }
+    }
+
+    /// The wall instant at which simulated time `t_s` is due.
+    fn wall_at(&self, t_s: f64) -> Instant {
+        self.epoch + Duration::from_secs_f64(t_s.max(0.0) / self.speed)
+    }
+
+    /// Simulated time now, by the wall clock.
+    fn sim_now(&self) -> f64 {
+        self.epoch.elapsed().as_secs_f64() * self.speed
+    }
+
+    /// Called before integrating from `t_s`: re-bases the clock if the plant is late.
+    fn keep_up(&mut self, t_s: f64) {
+        if let Some(late) = Instant::now().checked_duration_since(self.wall_at(t_s))
+            && late > self.max_lag
+        {
+            self.epoch += late;
+            self.slips += 1;
+            self.slipped += late;
+        }
+    }
+
+    /// Simulated seconds per (wall seconds × speed) since the start.
+    fn real_time_factor(&self, t_s: f64) -> f64 {
+        let wall = self.started.elapsed().as_secs_f64() * self.speed;
+        if wall > 0.0 { t_s / wall } else { 1.0 }
+    }
+}
+
 /// The health the watchdog's decision implies.
 fn health_state(failsafe: bool) -> HealthState {
     if failsafe {
@@ -122,7 +182,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "ready: plant-sim, {ticks} ticks of {period} s, clock {:?}",
         args.common.clock
     );
-    let started = Instant::now();
+    let mut pacer = Pacer::new(args.common.speed, args.max_lag_ms);
     for k in 0..ticks {
         if stop.is_set() {
             break;
@@ -165,7 +225,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 for i in 0..substeps {
                     let now_s = t + i as f64 * h;
                     let end_s = now_s + h;
-                    let due = started + Duration::from_secs_f64(end_s / args.common.speed);
+                    pacer.keep_up(now_s);
+                    let due = pacer.wall_at(end_s);
                     // Receive until the substep has passed; a command takes effect from its
                     // arrival (the substep is integrated in two pieces), as on a vehicle.
                     let before = watchdog.apply(now_s).0;
@@ -173,7 +234,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     while let Some(wait) = due.checked_duration_since(Instant::now()) {
                         match commands.recv_timeout(wait)? {
                             Some(c) => {
-                                let arrived_s = started.elapsed().as_secs_f64() * args.common.speed;
+                                let arrived_s = pacer.sim_now();
                                 if switch >= 1.0 {
                                     switch = ((arrived_s - now_s) / h).clamp(0.0, 1.0);
                                 }
@@ -225,6 +286,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         watchdog.rejected,
         commands.stats().gaps
     );
+    if pacer.slips > 0 {
+        eprintln!(
+            "plant-sim: fell behind the wall clock {} times (process descheduled); the clock slipped {:.1} ms in total, real-time factor {:.4}",
+            pacer.slips,
+            pacer.slipped.as_secs_f64() * 1e3,
+            pacer.real_time_factor(last.t_s),
+        );
+    }
     let lat = hexa_sim::SolveTimes::from_samples(&mut watchdog.latency_ms);
     eprintln!(
         "plant-sim: control-loop latency (state published → command received, solve included): p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
