@@ -32,6 +32,10 @@ pub struct BenchArgs {
     /// Payloads (comma separated): state (VehicleState), obstacles64 (a 64-obstacle set).
     #[arg(long, value_delimiter = ',', default_value = "state,obstacles64")]
     pub payloads: Vec<String>,
+    /// Seconds to probe the machine's own pauses first (one clock-reading thread per core);
+    /// 0 skips the probe.
+    #[arg(long, default_value_t = 3.0)]
+    pub probe_s: f64,
 }
 
 fn s(v: &[&str]) -> Vec<String> {
@@ -204,6 +208,11 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         "one-way latency between processes: {} messages at {} Hz per row, the first 100 left out as warm-up (payload: state {state_shm} B in shared memory / {state_wire} B on the wire; obstacles64 {obst_shm} B / {obst_wire} B)",
         a.messages, a.rate
     );
+    let floor = (a.probe_s > 0.0)
+        .then(|| crate::pause_probe::probe(Duration::from_secs_f64(a.probe_s.min(60.0))));
+    if let Some(f) = &floor {
+        print_floor(f);
+    }
     println!(
         "{:<14} {:<12} | {:>9} {:>9} {:>9} | {:>9} {:>5} {:>9}",
         "path", "payload", "p50 us", "p99 us", "max us", "received", "gaps", "malformed"
@@ -236,9 +245,43 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
+    if floor.is_some() {
+        println!(
+            "(a p99 can only beat a delay whose share above is under 1 %; each row's p50 is the transport's own cost)"
+        );
+    }
     Ok(if ok {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE
     })
+}
+
+/// Prints the machine's floor: how often the cores were paused, and the least share of messages
+/// any transport would see delayed beyond each latency bar.
+fn print_floor(f: &crate::pause_probe::PauseStats) {
+    println!(
+        "machine floor ({} cores spinning {:.1} s each): {} pauses > {} us ({:.0} per s per core, {} over 1 ms, longest {:.1} ms), {:.2} % of the time lost",
+        f.cores,
+        f.duration.as_secs_f64(),
+        f.pauses,
+        crate::pause_probe::GAP_THRESHOLD.as_micros(),
+        f.rate_hz(),
+        f.pauses_over_1ms,
+        f.longest.as_secs_f64() * 1e3,
+        f.lost_share() * 100.0
+    );
+    let shares: Vec<String> = [20u64, 200, 400, 1000]
+        .iter()
+        .map(|us| {
+            format!(
+                "> {us} us: {:.2} %",
+                f.share_delayed_beyond(Duration::from_micros(*us)) * 100.0
+            )
+        })
+        .collect();
+    println!(
+        "  least share of messages any transport sees delayed by the pauses alone: {}",
+        shares.join(", ")
+    );
 }

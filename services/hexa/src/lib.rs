@@ -16,6 +16,7 @@
 pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
+pub mod pause_probe;
 pub mod procs;
 pub mod report_cmd;
 pub mod run_cmd;
