@@ -25,7 +25,9 @@ x-scenario: &scenario ${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}
 services:
   router:
     <<: *service
-    command: ["bus", "router", "--listen", "tls/0.0.0.0:7447",
+    # A real init as PID 1: glibc's abort() cannot kill PID 1 and would show as SIGSEGV (139).
+    init: true
+    command: ["bus", "router", "--listen", "quic/0.0.0.0:7447",
               "--zenoh-config", "/etc/hexa/zenoh/router.json5"]
     volumes: ["${HEXA_CERTS:?HEXA_CERTS: the folder deploy/certs.sh wrote}/router:/etc/hexa/certs:ro"]
     networks: [air, ground]

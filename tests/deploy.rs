@@ -352,6 +352,13 @@ impl Drop for Deployment {
             c
         };
         if std::thread::panicking() {
+            // Every container's whole output stays in the failed test's folder.
+            if let Ok(logs) = base()
+                .args(["logs", "--no-color", "--timestamps"])
+                .output()
+            {
+                let _ = std::fs::write(self.dir.join("compose.log"), &logs.stdout);
+            }
             let _ = base().args(["logs", "--no-color", "--tail", "20"]).status();
         }
         let _ = base()
@@ -504,7 +511,7 @@ fn rogues(d: &Deployment) {
         !nocert_run.status.success() && err.contains("Unable to connect"),
         "a client without a certificate joined"
     );
-    // Plain TCP to the TLS listener: no session either.
+    // Plain TCP to the router's port: no plaintext link is open (it listens on QUIC only).
     let mut plain = burst("/etc/hexa/zenoh/client-nocert.json5", "hexa1");
     plain.extend(["--connect".into(), "tcp/router:7447".into()]);
     let plain_run = d.docker_run("ground", &nocert, &as_refs(&plain));
