@@ -451,10 +451,14 @@ fn bench_transport_runs_every_path() {
             "1000",
             "--payloads",
             "state",
+            "--probe-s",
+            "0.2",
         ],
     );
     let mut rows = 0;
+    let mut floor = false;
     while let Some(line) = bench.next_line(Duration::from_secs(60)) {
+        floor |= line.starts_with("machine floor (");
         for path in ["iceoryx2", "zenoh-p2p", "zenoh-router", "bridged"] {
             if line.starts_with(&format!("{path} ")) || line.starts_with(&format!("{path}-spin ")) {
                 assert!(!line.contains("failed"), "{line}");
@@ -464,5 +468,6 @@ fn bench_transport_runs_every_path() {
         }
     }
     assert_eq!(rows, 6, "one row per path");
+    assert!(floor, "the machine's floor is printed first");
     assert!(bench.wait().expect("ends").success());
 }

@@ -36,6 +36,10 @@ pub struct BenchArgs {
     /// 0 skips the probe.
     #[arg(long, default_value_t = 3.0)]
     pub probe_s: f64,
+    /// Only probe the machine (no transport rows): the floor under every latency figure here,
+    /// including the services' control-loop latency.
+    #[arg(long)]
+    pub probe_only: bool,
 }
 
 fn s(v: &[&str]) -> Vec<String> {
@@ -187,6 +191,19 @@ fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Resu
 
 /// Runs the benchmark and prints the table.
 pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
+    let probe_s = if a.probe_only && a.probe_s <= 0.0 {
+        3.0
+    } else {
+        a.probe_s
+    };
+    let floor = (probe_s > 0.0)
+        .then(|| crate::pause_probe::probe(Duration::from_secs_f64(probe_s.min(60.0))));
+    if let Some(f) = &floor {
+        print_floor(f);
+    }
+    if a.probe_only {
+        return Ok(ExitCode::SUCCESS);
+    }
     let state_shm = std::mem::size_of::<hexa_msgs::VehicleState>();
     let obst_shm = std::mem::size_of::<hexa_msgs::ObstacleSet>();
     let state_wire = hexa_msgs::encode(&hexa_msgs::VehicleState::new(
@@ -208,11 +225,6 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         "one-way latency between processes: {} messages at {} Hz per row, the first 100 left out as warm-up (payload: state {state_shm} B in shared memory / {state_wire} B on the wire; obstacles64 {obst_shm} B / {obst_wire} B)",
         a.messages, a.rate
     );
-    let floor = (a.probe_s > 0.0)
-        .then(|| crate::pause_probe::probe(Duration::from_secs_f64(a.probe_s.min(60.0))));
-    if let Some(f) = &floor {
-        print_floor(f);
-    }
     println!(
         "{:<14} {:<12} | {:>9} {:>9} {:>9} | {:>9} {:>5} {:>9}",
         "path", "payload", "p50 us", "p99 us", "max us", "received", "gaps", "malformed"
@@ -271,7 +283,7 @@ fn print_floor(f: &crate::pause_probe::PauseStats) {
         f.longest.as_secs_f64() * 1e3,
         f.lost_share() * 100.0
     );
-    let shares: Vec<String> = [20u64, 200, 400, 1000]
+    let shares: Vec<String> = [20u64, 200, 400, 1000, 5000]
         .iter()
         .map(|us| {
             format!(
