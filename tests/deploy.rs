@@ -353,10 +353,7 @@ impl Drop for Deployment {
         };
         if std::thread::panicking() {
             // Every container's whole output stays in the failed test's folder.
-            if let Ok(logs) = base()
-                .args(["logs", "--no-color", "--timestamps"])
-                .output()
-            {
+            if let Ok(logs) = base().args(["logs", "--no-color", "--timestamps"]).output() {
                 let _ = std::fs::write(self.dir.join("compose.log"), &logs.stdout);
             }
             let _ = base().args(["logs", "--no-color", "--tail", "20"]).status();
