@@ -32,6 +32,28 @@ fn circle(c: (f64, f64), r: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The values the first `N` axes (x, y, z; `N` ≤ 3) must show: every run's flown and
+/// reference positions, and the first run's obstacles grown by `r_safe` at its closest approach.
+fn extents<const N: usize>(runs: &[Run], r_safe: f64) -> [Vec<f64>; N] {
+    let mut axes: [Vec<f64>; N] = std::array::from_fn(|_| Vec::new());
+    for run in runs {
+        for s in &run.path {
+            for (i, axis) in axes.iter_mut().enumerate() {
+                axis.extend([s.p[i], s.reference[i]]);
+            }
+        }
+    }
+    let first = &runs[0];
+    for o in &first.obstacles {
+        let (c, _) = at_closest(o, first);
+        let r = o.radius + r_safe;
+        for (i, axis) in axes.iter_mut().enumerate() {
+            axis.extend([c[i] - r, c[i] + r]);
+        }
+    }
+    axes
+}
+
 /// Top view (x–y), to scale.
 pub(crate) struct TopView<'a>(pub &'a [Run]);
 
@@ -44,20 +66,7 @@ impl Figure for TopView<'_> {
         let runs = self.0;
         let first = &runs[0];
         let r_safe = first.spec.controller.nmpc.safety_radius_m;
-        let mut xs = Vec::new();
-        let mut ys = Vec::new();
-        for run in runs {
-            for s in &run.path {
-                xs.extend([s.p[0], s.reference[0]]);
-                ys.extend([s.p[1], s.reference[1]]);
-            }
-        }
-        for o in &first.obstacles {
-            let (c, _) = at_closest(o, first);
-            let r = o.radius + r_safe;
-            xs.extend([c[0] - r, c[0] + r]);
-            ys.extend([c[1] - r, c[1] + r]);
-        }
+        let [xs, ys] = extents(runs, r_safe);
         // Equal scales on both axes: widen the narrower range to the plot area's aspect. The
         // top quarter is kept free for the legend.
         let (mut x, mut y) = (render::span(xs, 0.05), render::span(ys, 0.05));
@@ -199,21 +208,7 @@ impl Figure for Isometric<'_> {
         let runs = self.0;
         let first = &runs[0];
         let r_safe = first.spec.controller.nmpc.safety_radius_m;
-        let mut axes: [Vec<f64>; 3] = Default::default();
-        for run in runs {
-            for s in &run.path {
-                for i in 0..3 {
-                    axes[i].extend([s.p[i], s.reference[i]]);
-                }
-            }
-        }
-        for o in &first.obstacles {
-            let (c, _) = at_closest(o, first);
-            for i in 0..3 {
-                axes[i].extend([c[i] - o.radius - r_safe, c[i] + o.radius + r_safe]);
-            }
-        }
-        let [x, y, z] = axes.map(|v| render::span(v, 0.05));
+        let [x, y, z] = extents(runs, r_safe).map(|v| render::span(v, 0.05));
         let root = root.titled(
             &format!("Path in 3-D (isometric, z up) — {}", title_of(runs)),
             render::title(),
