@@ -1,6 +1,6 @@
 //! Distance to each obstacle against the safety radius.
 
-use crate::render::{self, DrawResult, Figure, LIMIT, axis_desc, label, legend, legend_line};
+use crate::render::{self, DrawResult, Figure, LIMIT, legend, legend_line, styled_mesh};
 use crate::run::Run;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -86,13 +86,9 @@ impl Figure for Clearance<'_> {
             .x_label_area_size(55)
             .y_label_area_size(75)
             .build_cartesian_2d(0.0..t_end, y.clone())?;
-        chart
-            .configure_mesh()
+        styled_mesh(&mut chart)
             .x_desc("t [s]")
             .y_desc("‖p − p_i‖ − r_i [m] (clipped at 4 m)")
-            .axis_desc_style(axis_desc())
-            .label_style(label())
-            .light_line_style(BLACK.mix(0.06))
             .draw()?;
         chart
             .draw_series(std::iter::once(Rectangle::new(

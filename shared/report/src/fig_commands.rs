@@ -1,6 +1,6 @@
 //! The commands against their bounds and rate limits.
 
-use crate::render::{self, DrawResult, FALLBACK, Figure, LIMIT, axis_desc, label, legend_line};
+use crate::render::{self, DrawResult, FALLBACK, Figure, LIMIT, legend_line, styled_mesh};
 use crate::run::Run;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -79,15 +79,12 @@ impl Figure for Commands<'_> {
                     .x_label_area_size(if c == 3 { 45 } else { 25 })
                     .y_label_area_size(70)
                     .build_cartesian_2d(0.0..t_end, y)?;
-                let mut mesh = chart.configure_mesh();
+                let mut mesh = styled_mesh(&mut chart);
                 mesh.y_desc(if rate {
                     format!("[{unit} per sample]")
                 } else {
                     format!("[{unit}]")
-                })
-                .axis_desc_style(axis_desc())
-                .label_style(label())
-                .light_line_style(BLACK.mix(0.06));
+                });
                 if c == 3 {
                     mesh.x_desc("t [s]");
                 }

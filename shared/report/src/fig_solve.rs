@@ -1,6 +1,6 @@
 //! Solve time per tick against the sample time, with the SQP and interior-point iterations.
 
-use crate::render::{self, DrawResult, FALLBACK, Figure, LIMIT, axis_desc, label, legend_line};
+use crate::render::{self, DrawResult, FALLBACK, Figure, LIMIT, legend_line, styled_mesh};
 use crate::run::Run;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -50,12 +50,8 @@ impl Figure for SolveTime<'_> {
             .x_label_area_size(30)
             .y_label_area_size(80)
             .build_cartesian_2d(0.0..t_end, (lo..hi * 1.5).log_scale())?;
-        chart
-            .configure_mesh()
+        styled_mesh(&mut chart)
             .y_desc("tick time [ms] (log)")
-            .axis_desc_style(axis_desc())
-            .label_style(label())
-            .light_line_style(BLACK.mix(0.06))
             .draw()?;
         chart
             .draw_series(LineSeries::new(
@@ -141,11 +137,8 @@ impl Figure for SolveTime<'_> {
                 .x_label_area_size(if name.starts_with("SQP") { 30 } else { 50 })
                 .y_label_area_size(80)
                 .build_cartesian_2d(0.0..t_end, 0.0..top_v * 1.1)?;
-            let mut mesh = chart.configure_mesh();
-            mesh.y_desc(name)
-                .axis_desc_style(axis_desc())
-                .label_style(label())
-                .light_line_style(BLACK.mix(0.06));
+            let mut mesh = styled_mesh(&mut chart);
+            mesh.y_desc(name);
             if !name.starts_with("SQP") {
                 mesh.x_desc("t [s]");
             }

@@ -1,6 +1,6 @@
 //! Tracking errors over time.
 
-use crate::render::{self, DrawResult, Figure, axis_desc, label, legend, legend_line};
+use crate::render::{self, DrawResult, Figure, legend, legend_line, styled_mesh};
 use crate::run::Run;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -61,13 +61,7 @@ impl Figure for Tracking<'_> {
             .x_label_area_size(40)
             .y_label_area_size(75)
             .build_cartesian_2d(0.0..t_end, y.clone())?;
-        chart
-            .configure_mesh()
-            .y_desc("error [m]")
-            .axis_desc_style(axis_desc())
-            .label_style(label())
-            .light_line_style(BLACK.mix(0.06))
-            .draw()?;
+        styled_mesh(&mut chart).y_desc("error [m]").draw()?;
         shade_before(&mut chart, window, &y)?;
         if runs.len() == 1 {
             let names = ["e_x", "e_y", "e_z", "‖e‖"];
@@ -102,13 +96,9 @@ impl Figure for Tracking<'_> {
             .x_label_area_size(50)
             .y_label_area_size(75)
             .build_cartesian_2d(0.0..t_end, y.clone())?;
-        chart
-            .configure_mesh()
+        styled_mesh(&mut chart)
             .x_desc("t [s]")
             .y_desc("error [rad]")
-            .axis_desc_style(axis_desc())
-            .label_style(label())
-            .light_line_style(BLACK.mix(0.06))
             .draw()?;
         shade_before(&mut chart, window, &y)?;
         for (i, run) in runs.iter().enumerate() {

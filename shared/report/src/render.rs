@@ -2,7 +2,9 @@
 //! report's colours and text sizes.
 
 use crate::ReportError;
+use plotters::chart::MeshStyle;
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -127,6 +129,23 @@ pub(crate) fn legend_line<C: Color + Copy>(
     width: u32,
 ) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
     move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(width))
+}
+
+/// The mesh of a 2-D chart in the report's style (label and axis-description fonts, a faint
+/// grid); the caller adds the axis descriptions and draws it.
+pub(crate) fn styled_mesh<'a, 'b, DB, X, Y>(
+    chart: &'b mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+) -> MeshStyle<'a, 'b, X, Y, DB>
+where
+    DB: DrawingBackend,
+    X: Ranged + ValueFormatter<X::ValueType>,
+    Y: Ranged + ValueFormatter<Y::ValueType>,
+{
+    let mut mesh = chart.configure_mesh();
+    mesh.axis_desc_style(axis_desc())
+        .label_style(label())
+        .light_line_style(BLACK.mix(0.06));
+    mesh
 }
 
 /// Draws the legend of `chart` in the upper right.
