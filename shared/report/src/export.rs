@@ -116,6 +116,17 @@ fn name<T: std::fmt::Debug, E>(r: Result<T, E>) -> String {
     r.map_or_else(|_| "unknown".to_string(), |v| format!("{v:?}"))
 }
 
+/// Appends one CSV row to `b`: `cells` as they display, comma-separated, then a newline.
+fn row(b: &mut String, cells: &[&dyn std::fmt::Display]) {
+    for (i, cell) in cells.iter().enumerate() {
+        if i > 0 {
+            b.push(',');
+        }
+        let _ = write!(b, "{cell}");
+    }
+    b.push('\n');
+}
+
 fn header(topic: &str) -> String {
     let cols = TOPIC_COLUMNS
         .iter()
@@ -172,46 +183,48 @@ pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
     emit("obstacles", b)?;
     let mut b = String::new();
     for t in &log.telemetry {
-        let _ = writeln!(
-            b,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            t.stamp_s,
-            t.wall_ns,
-            t.seq,
-            t.state_seq,
-            t.solve_time_s * 1e3,
-            t.cost,
-            t.max_slack,
-            t.constraint_violation,
-            t.min_predicted_clearance,
-            t.primal_residual,
-            t.dual_residual,
-            t.obstacle_age_s,
-            name::<SolveOutcome, _>(t.outcome()),
-            name(CommandMode::from_code(t.mode)),
-            t.sqp_iterations,
-            t.qp_iterations,
-            t.qp_failures,
-            t.obstacles_considered,
-            t.degraded
+        row(
+            &mut b,
+            &[
+                &t.stamp_s,
+                &t.wall_ns,
+                &t.seq,
+                &t.state_seq,
+                &(t.solve_time_s * 1e3),
+                &t.cost,
+                &t.max_slack,
+                &t.constraint_violation,
+                &t.min_predicted_clearance,
+                &t.primal_residual,
+                &t.dual_residual,
+                &t.obstacle_age_s,
+                &name::<SolveOutcome, _>(t.outcome()),
+                &name(CommandMode::from_code(t.mode)),
+                &t.sqp_iterations,
+                &t.qp_iterations,
+                &t.qp_failures,
+                &t.obstacles_considered,
+                &t.degraded,
+            ],
         );
     }
     emit("telemetry", b)?;
     let mut b = String::new();
     for h in &log.health {
-        let _ = writeln!(
-            b,
-            "{},{},{},{},{},{},{},{},{},{}",
-            h.stamp_s,
-            h.wall_ns,
-            h.seq,
-            name::<ServiceKind, _>(h.service()),
-            name(HealthState::from_code(h.state)),
-            h.pid,
-            h.received,
-            h.malformed,
-            h.gaps,
-            h.published
+        row(
+            &mut b,
+            &[
+                &h.stamp_s,
+                &h.wall_ns,
+                &h.seq,
+                &name::<ServiceKind, _>(h.service()),
+                &name(HealthState::from_code(h.state)),
+                &h.pid,
+                &h.received,
+                &h.malformed,
+                &h.gaps,
+                &h.published,
+            ],
         );
     }
     emit("health", b)?;
