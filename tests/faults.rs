@@ -517,20 +517,8 @@ fn logger_killed_nothing_else_notices_file_readable_to_last_flush_restart_writes
     );
     // Nothing else lost or slowed down: the observer saw every message, the plant never hovered
     // and the controller never refused a stale state.
-    let names = [
-        "true_state",
-        "state",
-        "command",
-        "telemetry",
-        "health",
-        "obstacles",
-    ];
     // (health has one publisher per service: its sequence numbers interleave, so not counted.)
-    for (name, st) in names
-        .iter()
-        .zip(&seen.stats)
-        .filter(|(n, _)| **n != "health")
-    {
+    for (name, st) in seen.sequenced_stats() {
         assert_eq!((st.gaps, st.restarts), (0, 0), "{name}: {st:?}");
     }
     let failsafe = seen

@@ -288,18 +288,9 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
             x.victim, x.killed_s, x.back_s, x.outage_s
         );
     }
-    let names = [
-        "true_state",
-        "state",
-        "command",
-        "telemetry",
-        "health",
-        "obstacles",
-    ];
-    let stats: Vec<String> = names
-        .iter()
-        .zip(&r.seen.stats)
-        .filter(|(n, _)| **n != "health")
+    let stats: Vec<String> = r
+        .seen
+        .sequenced_stats()
         .map(|(n, s)| {
             format!(
                 "{n} {}/{} gaps/restarts of {}",

@@ -38,14 +38,33 @@ pub struct Seen {
     pub health: Vec<Health>,
     /// `obstacles`.
     pub obstacles: Vec<ObstacleSeen>,
-    /// The observer's link counters: true_state, state, command, telemetry, health, obstacles.
+    /// The observer's link counters, one per topic of [`STAT_TOPICS`] in its order.
     pub stats: [LinkStats; 6],
 }
+
+/// The topics of [`Seen::stats`], in its order.
+pub const STAT_TOPICS: [&str; 6] = [
+    "true_state",
+    "state",
+    "command",
+    "telemetry",
+    "health",
+    "obstacles",
+];
 
 impl Seen {
     /// The simulated time now: the newest true-state stamp (0 before the plant starts).
     pub fn now_s(&self) -> f64 {
         self.true_state.last().map_or(0.0, |s| s.stamp_s)
+    }
+
+    /// The link counters of every topic but `health`, with the topic's name: health has one
+    /// publisher per service, so its sequence numbers interleave and its gaps count nothing.
+    pub fn sequenced_stats(&self) -> impl Iterator<Item = (&'static str, &LinkStats)> {
+        STAT_TOPICS
+            .into_iter()
+            .zip(&self.stats)
+            .filter(|(name, _)| *name != "health")
     }
 
     /// Health messages of one service.
