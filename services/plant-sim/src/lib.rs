@@ -17,11 +17,14 @@
 
 #![warn(missing_docs)]
 
+mod pacer;
+
 use hexa_bus::{Bus, topics};
 use hexa_model::Input;
 use hexa_msgs::{HealthState, ServiceKind, StateSource, VehicleState, VelocityCommand};
 use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag};
 use hexa_sim::{PlantRunner, TrueSample};
+use pacer::Pacer;
 use std::time::{Duration, Instant};
 
 /// plant-sim — the simulated hexacopter.
@@ -90,59 +93,6 @@ impl Watchdog {
         } else {
             (self.command, false)
         }
-    }
-}
-
-/// Real-time pacing: simulated time `t` is due at wall `epoch + t / speed`. A plant that finds
-/// itself behind by more than `max_lag` moves the epoch instead of racing to catch up — the
-/// simulated physics pauses with the process, as a simulator's real-time factor drops below 1.
-struct Pacer {
-    epoch: Instant,
-    speed: f64,
-    max_lag: Duration,
-    slips: u64,
-    slipped: Duration,
-    started: Instant,
-}
-
-impl Pacer {
-    fn new(speed: f64, max_lag_ms: f64) -> Self {
-        let now = Instant::now();
-        Self {
-            epoch: now,
-            speed,
-            max_lag: Duration::from_secs_f64(max_lag_ms.max(0.0) * 1e-3),
-            slips: 0,
-            slipped: Duration::ZERO,
-            started: now,
-        }
-    }
-
-    /// The wall instant at which simulated time `t_s` is due.
-    fn wall_at(&self, t_s: f64) -> Instant {
-        self.epoch + Duration::from_secs_f64(t_s.max(0.0) / self.speed)
-    }
-
-    /// Simulated time now, by the wall clock.
-    fn sim_now(&self) -> f64 {
-        self.epoch.elapsed().as_secs_f64() * self.speed
-    }
-
-    /// Called before integrating from `t_s`: re-bases the clock if the plant is late.
-    fn keep_up(&mut self, t_s: f64) {
-        if let Some(late) = Instant::now().checked_duration_since(self.wall_at(t_s))
-            && late > self.max_lag
-        {
-            self.epoch += late;
-            self.slips += 1;
-            self.slipped += late;
-        }
-    }
-
-    /// Simulated seconds per (wall seconds × speed) since the start.
-    fn real_time_factor(&self, t_s: f64) -> f64 {
-        let wall = self.started.elapsed().as_secs_f64() * self.speed;
-        if wall > 0.0 { t_s / wall } else { 1.0 }
     }
 }
 
