@@ -90,13 +90,9 @@ impl Figure for TopView<'_> {
             .x_label_area_size(55)
             .y_label_area_size(75)
             .build_cartesian_2d(x, y)?;
-        chart
-            .configure_mesh()
+        render::styled_mesh(&mut chart)
             .x_desc("x [m]")
             .y_desc("y [m]")
-            .axis_desc_style(axis_desc())
-            .label_style(label())
-            .light_line_style(BLACK.mix(0.06))
             .draw()?;
         draw_obstacles_top(&mut chart, first, r_safe)?;
         let reference: Vec<(f64, f64)> = first

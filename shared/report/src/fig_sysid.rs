@@ -2,7 +2,7 @@
 //! the measured commands (`hexa sysid`, the paper's Figs. 3 and 5).
 
 use crate::ReportError;
-use crate::render::{self, DrawResult, Figure, REFERENCE, axis_desc, label, legend_line};
+use crate::render::{self, DrawResult, Figure, REFERENCE, legend_line};
 use nalgebra::Vector4;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -66,11 +66,8 @@ impl Figure for ValidationPlot<'_> {
                 .x_label_area_size(if c == 3 { 45 } else { 25 })
                 .y_label_area_size(70)
                 .build_cartesian_2d(t0..t1, y)?;
-            let mut mesh = chart.configure_mesh();
-            mesh.y_desc(format!("[{unit}]"))
-                .axis_desc_style(axis_desc())
-                .label_style(label())
-                .light_line_style(BLACK.mix(0.06));
+            let mut mesh = render::styled_mesh(&mut chart);
+            mesh.y_desc(format!("[{unit}]"));
             if c == 3 {
                 mesh.x_desc("t [s]");
             }
