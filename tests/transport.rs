@@ -456,9 +456,10 @@ fn bench_transport_runs_every_path() {
         ],
     );
     let mut rows = 0;
-    let mut floor = false;
+    let (mut floor, mut waits) = (false, false);
     while let Some(line) = bench.next_line(Duration::from_secs(60)) {
         floor |= line.starts_with("machine floor (");
+        waits |= line.contains("iceoryx2 timed wait") && line.contains("asked 1 ms: p50");
         for path in ["iceoryx2", "zenoh-p2p", "zenoh-router", "bridged"] {
             if line.starts_with(&format!("{path} ")) || line.starts_with(&format!("{path}-spin ")) {
                 assert!(!line.contains("failed"), "{line}");
@@ -469,5 +470,6 @@ fn bench_transport_runs_every_path() {
     }
     assert_eq!(rows, 6, "one row per path");
     assert!(floor, "the machine's floor is printed first");
+    assert!(waits, "and how long a timed wait takes");
     assert!(bench.wait().expect("ends").success());
 }

@@ -200,6 +200,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         .then(|| crate::pause_probe::probe(Duration::from_secs_f64(probe_s.min(60.0))));
     if let Some(f) = &floor {
         print_floor(f);
+        print_timed_wait()?;
     }
     if a.probe_only {
         return Ok(ExitCode::SUCCESS);
@@ -296,4 +297,36 @@ fn print_floor(f: &crate::pause_probe::PauseStats) {
         "  least share of messages any transport sees delayed by the pauses alone: {}",
         shares.join(", ")
     );
+}
+
+/// How long an iceoryx2 subscriber's `recv_timeout` really waits when nothing comes: the pacing
+/// of the real-time plant depends on it (iceoryx2's own `Listener::timed_wait` waited at least
+/// 8 ms for any timeout here, so the bus waits through a `WaitSet`, whose `epoll` counts whole
+/// milliseconds).
+fn print_timed_wait() -> anyhow::Result<()> {
+    let mut cfg = hexa_bus::BusConfig::default();
+    cfg.iceoryx2.domain = format!("waitprobe{}", std::process::id());
+    let bus = hexa_bus::Bus::open(&cfg, "wait-probe")?;
+    let mut sub = bus.subscriber(hexa_bus::topics::STATE)?;
+    let mut line = Vec::new();
+    for asked_ms in [0.5, 1.0, 2.0] {
+        let asked = Duration::from_secs_f64(asked_ms * 1e-3);
+        let mut waited: Vec<f64> = (0..50)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                let _ = sub.recv_timeout(asked);
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        let w = hexa_sim::SolveTimes::from_samples(&mut waited);
+        line.push(format!(
+            "asked {asked_ms} ms: p50 {:.2} / p99 {:.2}",
+            w.p50, w.p99
+        ));
+    }
+    println!(
+        "  iceoryx2 timed wait with nothing arriving (50 each): {}",
+        line.join(", ")
+    );
+    Ok(())
 }

@@ -217,10 +217,12 @@ impl<T: Message> IoxPublisher<T> {
 
 /// Receives `T` from one topic, blocking on the topic's event service.
 ///
-/// The wait goes through a [`WaitSet`] (the reactor's `select`/`epoll`, timed by high-resolution
-/// timers), not `Listener::timed_wait`: that one sets `SO_RCVTIMEO`, which the kernel rounds up
-/// to whole scheduler ticks — every timed wait lasted at least 8 ms on this machine (HZ = 250),
-/// so a plant pacing 2 ms substeps overslept and integrated them in bursts.
+/// The wait goes through a [`WaitSet`] (iceoryx2's reactor: `epoll_wait`, whole milliseconds
+/// rounded up, on high-resolution timers), not `Listener::timed_wait`: that one sets
+/// `SO_RCVTIMEO`, which the kernel rounds up to whole scheduler ticks — every timed wait lasted
+/// at least 8 ms on this machine (HZ = 250), so a plant pacing 2 ms substeps overslept and
+/// integrated them in bursts. `hexa bench-transport --probe-only` prints what a wait takes
+/// (asked 1 ms: 1.1 ms here).
 pub(crate) struct IoxSubscriber<T: Message> {
     subscriber: Subscriber<Svc, T, ()>,
     listener: Listener<Svc>,
