@@ -16,6 +16,7 @@
 pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
+pub mod cpu_latency;
 pub mod pause_probe;
 pub mod procs;
 pub mod report_cmd;

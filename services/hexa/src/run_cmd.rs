@@ -38,6 +38,11 @@ pub struct RunArgs {
     /// Extra random obstacles (stress), passed to obstacle-gen.
     #[arg(long, default_value_t = 0)]
     pub random_obstacles: usize,
+    /// Real time: hold the kernel's CPU wake-up latency request (/dev/cpu_dma_latency) at this
+    /// many µs for the run (0: idle CPUs poll; on a VM they then never halt to the hypervisor,
+    /// whose wake-ups dominate the latency tail). Needs root; idle cores spin while it holds.
+    #[arg(long, value_name = "US")]
+    pub cpu_wakeup_latency_us: Option<u32>,
 }
 
 /// How often a service may be restarted after a failure.
@@ -78,6 +83,18 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         bail!("--speed must be a positive number");
     }
     let stop = StopFlag::install()?;
+    let _latency = match a.cpu_wakeup_latency_us {
+        Some(us) => {
+            let held = crate::cpu_latency::CpuLatencyRequest::hold(us)?;
+            eprintln!(
+                "hexa run: holding a CPU wake-up latency request of {} us ({}) for the run",
+                held.latency_us,
+                crate::cpu_latency::PATH
+            );
+            Some(held)
+        }
+        None => None,
+    };
     let out = match &a.out {
         Some(d) => d.clone(),
         None => PathBuf::from("runs").join(format!(
