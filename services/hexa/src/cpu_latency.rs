@@ -41,3 +41,35 @@ impl CpuLatencyRequest {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Read;
+
+    /// The kernel's current aggregate request (the smallest held), if the file is readable.
+    fn current() -> Option<i32> {
+        let mut b = [0u8; 4];
+        File::open(PATH).ok()?.read_exact(&mut b).ok()?;
+        Some(i32::from_ne_bytes(b))
+    }
+
+    #[test]
+    fn the_request_holds_while_alive_or_the_error_names_the_file() {
+        match CpuLatencyRequest::hold(7) {
+            Ok(held) => {
+                assert_eq!(held.latency_us, 7);
+                if let Some(now) = current() {
+                    assert!(now <= 7, "the kernel's request is {now} µs while 7 is held");
+                }
+            }
+            Err(e) => assert!(e.to_string().contains(PATH), "{e}"),
+        }
+    }
+
+    #[test]
+    fn a_value_beyond_i32_is_refused() {
+        let e = CpuLatencyRequest::hold(u32::MAX).unwrap_err();
+        assert!(e.to_string().contains("too large"), "{e}");
+    }
+}
