@@ -69,7 +69,9 @@ mod tests {
 
     #[test]
     fn a_value_beyond_i32_is_refused() {
-        let e = CpuLatencyRequest::hold(u32::MAX).unwrap_err();
+        let Err(e) = CpuLatencyRequest::hold(u32::MAX) else {
+            panic!("a request beyond i32 was taken");
+        };
         assert!(e.to_string().contains("too large"), "{e}");
     }
 }
