@@ -149,11 +149,7 @@ fn bad_states_and_obstacles_on_shared_memory_are_refused_and_never_commanded() {
     let seen = obs.finish();
     let ok = controller.terminate().expect("terminates").success();
     let commanded_bad: Vec<_> = bad.iter().filter(|(_, q)| answers(&seen, *q) > 0).collect();
-    let refused = seen
-        .telemetry
-        .iter()
-        .filter(|t| t.outcome == SolveOutcome::StateRefused.code())
-        .count();
+    let refused = seen.refused_ticks();
     eprintln!(
         "FIGURE bad-input-iceoryx2: {} bad states refused ({refused} StateRefused ticks), \
          commanded {}; malformed counted by the controller {} (unknown source, count 65); \

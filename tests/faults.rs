@@ -524,11 +524,7 @@ fn logger_killed_nothing_else_notices_file_readable_to_last_flush_restart_writes
     let failsafe = seen
         .first_health(ServiceKind::PlantSim, HealthState::Failsafe, 0)
         .is_some();
-    let refused = seen
-        .telemetry
-        .iter()
-        .filter(|t| t.outcome == SolveOutcome::StateRefused.code())
-        .count();
+    let refused = seen.refused_ticks();
     eprintln!(
         "FIGURE logger-kill: killed at t={killed_s:.2}; its file holds t <= {last_logged:.2} \
          ({lost_s:.2} s unflushed, bar {bar:.2}), {} true states, in order; restarted logger \

@@ -207,11 +207,7 @@ fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
         })
         .map(|x| x.stamp_s)
         .collect();
-    let refused = seen
-        .telemetry
-        .iter()
-        .filter(|t| t.outcome == hexa_msgs::SolveOutcome::StateRefused.code())
-        .count();
+    let refused = seen.refused_ticks();
     // The logger's outage: from its kill to the first true state in its next file.
     let mut logger_kills = recoveries.iter_mut().filter(|x| x.victim == "logger");
     for f in log_files.iter().skip(1) {

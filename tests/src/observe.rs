@@ -58,6 +58,14 @@ impl Seen {
         self.true_state.last().map_or(0.0, |s| s.stamp_s)
     }
 
+    /// Ticks on which the controller refused the state (non-finite, implausible or stale).
+    pub fn refused_ticks(&self) -> usize {
+        self.telemetry
+            .iter()
+            .filter(|t| t.outcome == hexa_msgs::SolveOutcome::StateRefused.code())
+            .count()
+    }
+
     /// The link counters of every topic but `health`, with the topic's name: health has one
     /// publisher per service, so its sequence numbers interleave and its gaps count nothing.
     pub fn sequenced_stats(&self) -> impl Iterator<Item = (&'static str, &LinkStats)> {
