@@ -71,6 +71,20 @@ fn lockstep_run_across_processes_matches_sim_bit_for_bit() {
     assert_eq!(m["min_clearance_m"].as_f64(), sim.metrics.min_clearance_m);
     assert_eq!(m["safety_violations"], 0);
     assert_eq!(m["solver_failures"], 0);
+    // ... plus what only separate processes have: the plant measured every command's
+    // control-loop latency, and its last heartbeat carried the figures into the log.
+    let latency = &m["control_loop_latency_ms"];
+    assert_eq!(latency["commands"], 1000, "{latency}");
+    let (p50, p99, max) = (
+        latency["p50"].as_f64().expect("p50"),
+        latency["p99"].as_f64().expect("p99"),
+        latency["max"].as_f64().expect("max"),
+    );
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{latency}");
+    assert!(
+        serde_json::to_value(&sim.metrics).expect("json")["control_loop_latency_ms"].is_null(),
+        "one process has no control loop between processes to measure"
+    );
 
     // The mcap tooling reads the file with the logger's counts.
     let script = r#"

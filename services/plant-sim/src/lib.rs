@@ -8,6 +8,11 @@
 //! in its health message; tracking resumes as soon as fresh commands return. A non-finite
 //! command is counted and ignored: NaN never reaches the integrator.
 //!
+//! **Control-loop latency**: each command carries the wall stamp of the state it answers; the
+//! plant measures the time to its arrival (solve and both transports included), prints the
+//! figures at the end and publishes them in every heartbeat, so the log and `hexa run`'s
+//! summary and metrics have them.
+//!
 //! **Clocks**: `lockstep` publishes state k and waits for the command answering it before
 //! integrating the period (a missing answer after `--lockstep-wait-s` wall seconds counts as
 //! a timeout: hover); `realtime` paces substeps on the wall clock (× `--speed`) and applies the
@@ -17,6 +22,7 @@
 
 #![warn(missing_docs)]
 
+mod loop_latency;
 mod pacer;
 
 use hexa_bus::{Bus, topics};
@@ -24,6 +30,7 @@ use hexa_model::Input;
 use hexa_msgs::{HealthState, ServiceKind, StateSource, VehicleState, VelocityCommand};
 use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag};
 use hexa_sim::{PlantRunner, TrueSample};
+use loop_latency::LoopLatency;
 use pacer::Pacer;
 use std::time::{Duration, Instant};
 
@@ -56,8 +63,8 @@ struct Watchdog {
     last_valid_s: f64,
     command: Input,
     rejected: u64,
-    /// Control-loop latency samples: state publication → command received \[ms\].
-    latency_ms: Vec<f64>,
+    /// Control-loop latency: state publication → command received.
+    latency: LoopLatency,
 }
 
 impl Watchdog {
@@ -67,7 +74,7 @@ impl Watchdog {
             last_valid_s: 0.0,
             command: Input::zeros(),
             rejected: 0,
-            latency_ms: Vec::new(),
+            latency: LoopLatency::new(),
         }
     }
 
@@ -76,8 +83,7 @@ impl Watchdog {
         if c.is_finite() && c.mode().is_ok() {
             if c.state_wall_ns > 0 {
                 let now = hexa_msgs::wall_ns();
-                self.latency_ms
-                    .push(now.saturating_sub(c.state_wall_ns) as f64 * 1e-6);
+                self.latency.record(now.saturating_sub(c.state_wall_ns));
             }
             self.command = Input::from(c.u);
             self.last_valid_s = now_s;
@@ -164,11 +170,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     }
                 });
                 err?;
-                heartbeat.beat(
+                heartbeat.beat_with(
                     t,
                     health_state(failsafe),
                     &[commands.stats()],
                     state_pub.published(),
+                    |h| watchdog.latency.fill(h),
                 )?;
             }
             Clock::Realtime => {
@@ -211,11 +218,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                         }
                     });
                     err?;
-                    heartbeat.beat(
+                    heartbeat.beat_with(
                         end_s,
                         health_state(failsafe),
                         &[commands.stats()],
                         state_pub.published(),
+                        |h| watchdog.latency.fill(h),
                     )?;
                 }
             }
@@ -223,11 +231,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let last = plant.true_sample();
     publish_true(last, &mut true_pub)?;
-    heartbeat.beat(
+    heartbeat.beat_with(
         last.t_s,
         HealthState::Stopping,
         &[commands.stats()],
         state_pub.published(),
+        |h| watchdog.latency.fill(h),
     )?;
     eprintln!(
         "plant-sim: done at t = {:.2} s; commands received {}, rejected {}, gaps {}",
@@ -244,11 +253,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             pacer.real_time_factor(last.t_s),
         );
     }
-    let lat = hexa_sim::SolveTimes::from_samples(&mut watchdog.latency_ms);
-    eprintln!(
-        "plant-sim: control-loop latency (state published → command received, solve included): p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-        lat.p50, lat.p99, lat.max
-    );
+    if let Some(lat) = watchdog.latency.figures() {
+        eprintln!(
+            "plant-sim: control-loop latency (state published → command received, solve included): p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms  ({} commands)",
+            lat.p50, lat.p99, lat.max, lat.samples
+        );
+    }
     let linger = Instant::now() + Duration::from_secs_f64(args.linger_s.max(0.0));
     while Instant::now() < linger && !stop.is_set() {
         std::thread::sleep(Duration::from_millis(20));

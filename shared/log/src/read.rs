@@ -174,3 +174,20 @@ fn push<T: serde::de::DeserializeOwned>(v: &mut Vec<T>, data: &[u8]) -> bool {
         Err(_) => false,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_heartbeat_logged_before_the_latency_fields_still_reads() {
+        let old = br#"{"stamp_s":1.5,"wall_ns":2,"seq":3,"received":4,"malformed":0,"gaps":0,
+            "published":7,"service":0,"state":1,"pid":42,"reserved":0}"#;
+        let mut health: Vec<Health> = Vec::new();
+        assert!(push(&mut health, old));
+        assert_eq!(health[0].published, 7);
+        assert_eq!(health[0].loop_latency_samples, 0);
+        assert!(!push(&mut health, br#"{"stamp_s":"x"}"#));
+        assert_eq!(health.len(), 1);
+    }
+}

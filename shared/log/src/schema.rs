@@ -37,7 +37,10 @@ pub fn for_message(name: &str) -> (String, serde_json::Value) {
         }),
         "health" => serde_json::json!({
             "stamp_s": num(), "wall_ns": int(), "seq": int(), "received": int(),
-            "malformed": int(), "gaps": int(), "published": int(), "service": int(),
+            "malformed": int(), "gaps": int(), "published": int(),
+            "loop_latency_samples": int(), "loop_latency_p50_ms": num(),
+            "loop_latency_p99_ms": num(), "loop_latency_max_ms": num(),
+            "loop_latency_mean_ms": num(), "service": int(),
             "state": int(), "pid": int(), "reserved": int()
         }),
         _ => serde_json::json!({}),

@@ -57,6 +57,23 @@ pub struct Health {
     pub gaps: u64,
     /// Messages published.
     pub published: u64,
+    /// The plant's control-loop latency so far: commands received, each measured from the
+    /// publication of the state it answers (solve and both transports included); zero for
+    /// every other service. The four figures below are only meaningful when this is not zero.
+    #[serde(default)]
+    pub loop_latency_samples: u64,
+    /// Median control-loop latency so far \[ms\].
+    #[serde(default)]
+    pub loop_latency_p50_ms: f64,
+    /// 99th percentile of the control-loop latency so far \[ms\].
+    #[serde(default)]
+    pub loop_latency_p99_ms: f64,
+    /// Largest control-loop latency so far \[ms\].
+    #[serde(default)]
+    pub loop_latency_max_ms: f64,
+    /// Mean control-loop latency so far \[ms\].
+    #[serde(default)]
+    pub loop_latency_mean_ms: f64,
     /// [`ServiceKind`] code.
     pub service: u32,
     /// [`HealthState`] code.

@@ -6,8 +6,9 @@ use crate::{
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-/// The wire schema version; a decoder refuses any other.
-pub const SCHEMA_VERSION: u16 = 1;
+/// The wire schema version; a decoder refuses any other. 2: the health message carries the
+/// plant's control-loop latency.
+pub const SCHEMA_VERSION: u16 = 2;
 
 /// What every message type provides.
 pub trait Message:

@@ -93,6 +93,17 @@ pub const TOPIC_COLUMNS: [(&str, &[(&str, &str)]); 6] = [
             ("malformed", "messages dropped as malformed"),
             ("gaps", "messages missing by sequence gaps"),
             ("published", "messages published"),
+            (
+                "loop_latency_samples",
+                "plant only: commands whose control-loop latency (state published -> command received) was measured so far; 0 elsewhere",
+            ),
+            ("loop_latency_p50_ms", "plant only: its median so far [ms]"),
+            (
+                "loop_latency_p99_ms",
+                "plant only: its 99th percentile so far [ms]",
+            ),
+            ("loop_latency_max_ms", "plant only: its largest so far [ms]"),
+            ("loop_latency_mean_ms", "plant only: its mean so far [ms]"),
         ],
     ),
 ];
@@ -224,6 +235,11 @@ pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
                 &h.malformed,
                 &h.gaps,
                 &h.published,
+                &h.loop_latency_samples,
+                &h.loop_latency_p50_ms,
+                &h.loop_latency_p99_ms,
+                &h.loop_latency_max_ms,
+                &h.loop_latency_mean_ms,
             ],
         );
     }

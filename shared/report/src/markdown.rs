@@ -71,6 +71,18 @@ fn rows(m: &Metrics) -> Vec<(&'static str, String)> {
             "interior-point iterations per tick (mean)",
             format!("{:.1}", m.qp_iterations_mean),
         ),
+        (
+            "control-loop latency p50 [ms]",
+            opt(m.control_loop_latency_ms.map(|l| l.p50)),
+        ),
+        (
+            "control-loop latency p99 [ms]",
+            opt(m.control_loop_latency_ms.map(|l| l.p99)),
+        ),
+        (
+            "control-loop latency max [ms]",
+            opt(m.control_loop_latency_ms.map(|l| l.max)),
+        ),
     ]
 }
 

@@ -1,13 +1,15 @@
 //! The metrics of a logged run, computed as `hexa sim` computes them.
 
 use hexa_log::Log;
+use hexa_msgs::{Health, ServiceKind};
 use hexa_scenario::ScenarioFile;
-use hexa_sim::{Metrics, MetricsAccumulator};
+use hexa_sim::{ControlLoopLatency, Metrics, MetricsAccumulator};
 use nalgebra::Vector3;
 
 /// The metrics of `log`, a run of `spec`: on the logged true states, with the obstacles' true
 /// positions from the scenario, and the controller's telemetry (a refused state counts as
-/// such). Equal to `hexa sim`'s for the log `hexa sim --out` writes.
+/// such). Equal to `hexa sim`'s for the log `hexa sim --out` writes; a log of separate
+/// processes adds the plant's control-loop latency (its heartbeats carry it).
 pub fn metrics_from_log(spec: &ScenarioFile, log: &Log) -> Metrics {
     let mut acc = MetricsAccumulator::new(
         spec.run.metrics_from_s,
@@ -31,5 +33,42 @@ pub fn metrics_from_log(spec: &ScenarioFile, log: &Log) -> Metrics {
             None => acc.add_rejected_state(),
         }
     }
-    acc.finish(&spec.name)
+    let mut metrics = acc.finish(&spec.name);
+    metrics.control_loop_latency_ms = control_loop_latency(&log.health);
+    metrics
+}
+
+/// The plant's control-loop latency from its heartbeats: each carries the figures of its
+/// process so far, so the latest of each plant process holds that process's whole run; of
+/// several (a restarted plant), the one that measured the most commands.
+pub fn control_loop_latency(health: &[Health]) -> Option<ControlLoopLatency> {
+    let mut latest: Vec<&Health> = Vec::new();
+    for h in health.iter().filter(|h| {
+        h.service() == Ok(ServiceKind::PlantSim)
+            && h.loop_latency_samples > 0
+            && [
+                h.loop_latency_p50_ms,
+                h.loop_latency_p99_ms,
+                h.loop_latency_max_ms,
+                h.loop_latency_mean_ms,
+            ]
+            .iter()
+            .all(|v| v.is_finite())
+    }) {
+        match latest.iter_mut().find(|l| l.pid == h.pid) {
+            Some(l) if l.loop_latency_samples <= h.loop_latency_samples => *l = h,
+            Some(_) => {}
+            None => latest.push(h),
+        }
+    }
+    latest
+        .into_iter()
+        .max_by_key(|h| h.loop_latency_samples)
+        .map(|h| ControlLoopLatency {
+            commands: h.loop_latency_samples,
+            p50: h.loop_latency_p50_ms,
+            p99: h.loop_latency_p99_ms,
+            max: h.loop_latency_max_ms,
+            mean: h.loop_latency_mean_ms,
+        })
 }

@@ -34,6 +34,19 @@ impl Heartbeat {
         links: &[&LinkStats],
         published: u64,
     ) -> Result<(), hexa_bus::BusError> {
+        self.beat_with(stamp_s, state, links, published, |_| {})
+    }
+
+    /// [`beat`](Self::beat), with `fill` adding the service's own figures to the message (the
+    /// plant's control-loop latency); it runs only when a heartbeat is published.
+    pub fn beat_with(
+        &mut self,
+        stamp_s: f64,
+        state: HealthState,
+        links: &[&LinkStats],
+        published: u64,
+        fill: impl FnOnce(&mut Health),
+    ) -> Result<(), hexa_bus::BusError> {
         let due = self
             .last
             .is_none_or(|t| t.elapsed() >= Duration::from_secs(1));
@@ -42,7 +55,7 @@ impl Heartbeat {
         }
         self.state = state;
         self.last = Some(Instant::now());
-        let msg = Health {
+        let mut msg = Health {
             stamp_s,
             wall_ns: wall_ns(),
             seq: self.seq,
@@ -50,11 +63,17 @@ impl Heartbeat {
             malformed: links.iter().map(|l| l.malformed).sum(),
             gaps: links.iter().map(|l| l.gaps).sum(),
             published,
+            loop_latency_samples: 0,
+            loop_latency_p50_ms: 0.0,
+            loop_latency_p99_ms: 0.0,
+            loop_latency_max_ms: 0.0,
+            loop_latency_mean_ms: 0.0,
             service: self.service.code(),
             state: state.code(),
             pid: std::process::id(),
             reserved: 0,
         };
+        fill(&mut msg);
         self.seq += 1;
         self.publisher.publish(&msg)
     }

@@ -17,7 +17,7 @@ mod runners;
 pub use closed_loop::{
     Progress, SimError, SimResult, TickRecord, obstacles_at, reference_window, run_lockstep,
 };
-pub use metrics::{Metrics, MetricsAccumulator, SolveTimes};
+pub use metrics::{ControlLoopLatency, Metrics, MetricsAccumulator, SolveTimes};
 pub use plant::{Plant, TrueSample};
 pub use random::{MeasurementNoise, Wind};
 pub use runners::{ControllerRunner, PlantRunner};

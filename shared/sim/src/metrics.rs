@@ -39,6 +39,23 @@ impl SolveTimes {
     }
 }
 
+/// The control-loop latency the plant measured over a run \[ms\]: from the publication of
+/// each state to the arrival of the command answering it (solve and both transports
+/// included). Only a run of separate processes has one (`hexa run`, a deployment's log).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ControlLoopLatency {
+    /// Commands measured.
+    pub commands: u64,
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
 /// The metrics of one run (the JSON written by `--json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
@@ -78,6 +95,9 @@ pub struct Metrics {
     pub qp_iterations_mean: f64,
     /// Ticks whose state was refused (non-finite).
     pub rejected_states: u64,
+    /// The plant's control-loop latency, when the plant ran as its own process.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_loop_latency_ms: Option<ControlLoopLatency>,
 }
 
 /// Accumulates [`Metrics`] sample by sample.
@@ -212,6 +232,7 @@ impl MetricsAccumulator {
             sqp_iterations_mean: per_tick(self.sqp_sum),
             qp_iterations_mean: per_tick(self.qp_sum),
             rejected_states: self.rejected,
+            control_loop_latency_ms: None,
         }
     }
 }
@@ -222,6 +243,12 @@ impl Metrics {
         let clearance = self
             .min_clearance_m
             .map_or("no obstacles".to_string(), |c| format!("{c:.3} m"));
+        let latency = self.control_loop_latency_ms.map_or(String::new(), |l| {
+            format!(
+                "\nloop latency  p50 {:.3} ms   p99 {:.3} ms   max {:.3} ms   (state published -> command at the plant, {} commands)",
+                l.p50, l.p99, l.max, l.commands
+            )
+        });
         format!(
             "scenario {name}: {ticks} ticks, {dur:.1} s simulated\n\
              tracking      rmse {rmse:.4} m   max {max:.4} m   (t >= window start)\n\
@@ -229,7 +256,7 @@ impl Metrics {
              solve time    p50 {p50:.3} ms   p99 {p99:.3} ms   max {smax:.3} ms   mean {mean:.3} ms\n\
              ticks         converged {conv}   iteration-limit {il}   time-limit {tl}   solver failures {fail}\n\
              commands      fallback {fb}   hover {hov}   rejected states {rej}\n\
-             iterations    SQP {sqp:.2} / tick   interior-point {qp:.1} / tick",
+             iterations    SQP {sqp:.2} / tick   interior-point {qp:.1} / tick{latency}",
             name = self.scenario,
             ticks = self.ticks,
             dur = self.duration_s,
