@@ -21,6 +21,7 @@ pub mod pause_probe;
 pub mod procs;
 pub mod report_cmd;
 pub mod run_cmd;
+pub mod run_progress;
 pub mod sim_cmd;
 pub mod sim_log;
 pub mod solve_cmd;

@@ -3,6 +3,7 @@
 //! metrics as `hexa sim`.
 
 use crate::procs::Proc;
+use crate::run_progress::Progress;
 use anyhow::{Context, bail};
 use hexa_bus::{Bus, BusConfig, IceoryxSettings, TransportKind, topics};
 use hexa_scenario::Scenario;
@@ -187,6 +188,8 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         "launcher",
     )?;
     let mut tel = bus.subscriber(topics::TELEMETRY)?;
+    let mut health = bus.subscriber(topics::HEALTH)?;
+    let mut progress = Progress::default();
     let duration = scenario.spec.run.duration_s;
     let mut last_print = Instant::now();
     let mut interrupted = false;
@@ -195,17 +198,19 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
             interrupted = true;
             break;
         }
-        let _ = tel.recv_timeout(Duration::from_millis(50))?;
-        let _ = tel.drain()?;
+        if let Some(t) = tel.recv_timeout(Duration::from_millis(50))? {
+            progress.tick(t);
+        }
+        if let Some(t) = tel.drain()? {
+            progress.tick(t);
+        }
+        // Every service beats on this topic: look at each beat for the plant's.
+        while let Some(h) = health.try_recv()? {
+            progress.health(h);
+        }
         if !a.quiet && last_print.elapsed() >= Duration::from_millis(500) {
-            if let Some((t, _)) = tel.latest() {
-                let mode = hexa_msgs::CommandMode::from_code(t.mode)
-                    .map_or("?".into(), |m| format!("{m:?}"));
-                eprint!(
-                    "\r  t = {:6.1} / {duration:.0} s   solve {:6.2} ms   mode {mode:<9}",
-                    t.stamp_s,
-                    t.solve_time_s * 1e3
-                );
+            if let Some(line) = progress.line(duration) {
+                eprint!("\r{line}");
                 let _ = std::io::stderr().flush();
             }
             last_print = Instant::now();
@@ -246,6 +251,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         }
     }
     drop(tel);
+    drop(health);
     drop(bus);
     let failed: Vec<&str> = services
         .iter()

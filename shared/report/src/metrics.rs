@@ -72,3 +72,57 @@ pub fn control_loop_latency(health: &[Health]) -> Option<ControlLoopLatency> {
             mean: h.loop_latency_mean_ms,
         })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hexa_msgs::HealthState;
+
+    fn beat(service: ServiceKind, pid: u32, samples: u64, p99: f64) -> Health {
+        Health {
+            stamp_s: 0.0,
+            wall_ns: 0,
+            seq: 0,
+            received: 0,
+            malformed: 0,
+            gaps: 0,
+            published: 0,
+            loop_latency_samples: samples,
+            loop_latency_p50_ms: p99 / 2.0,
+            loop_latency_p99_ms: p99,
+            loop_latency_max_ms: 2.0 * p99,
+            loop_latency_mean_ms: p99 / 2.0,
+            service: service.code(),
+            state: HealthState::Ok.code(),
+            pid,
+            reserved: 0,
+        }
+    }
+
+    #[test]
+    fn no_plant_heartbeat_with_figures_no_latency() {
+        assert_eq!(control_loop_latency(&[]), None);
+        let beats = [
+            beat(ServiceKind::PlantSim, 1, 0, 0.0),
+            beat(ServiceKind::Controller, 2, 50, 1.0),
+        ];
+        assert_eq!(control_loop_latency(&beats), None);
+    }
+
+    #[test]
+    fn the_latest_beat_of_the_plant_that_measured_most() {
+        let beats = [
+            beat(ServiceKind::PlantSim, 1, 10, 1.0),
+            beat(ServiceKind::PlantSim, 1, 600, 1.5),
+            // A restarted plant, with fewer commands behind it.
+            beat(ServiceKind::PlantSim, 7, 300, 9.0),
+            // A foreign or broken beat is not a figure.
+            beat(ServiceKind::PlantSim, 9, 5000, f64::NAN),
+            beat(ServiceKind::Logger, 3, 9000, 4.0),
+        ];
+        let l = control_loop_latency(&beats).expect("latency");
+        assert_eq!(l.commands, 600);
+        assert_eq!(l.p99, 1.5);
+        assert_eq!(l.max, 3.0);
+    }
+}
