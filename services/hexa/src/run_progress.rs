@@ -68,13 +68,14 @@ mod tests {
     }
 
     fn plant(state: HealthState, samples: u64) -> Health {
-        serde_json::from_value(serde_json::json!({
-            "stamp_s": 1.0, "wall_ns": 0, "seq": 0, "received": 0, "malformed": 0, "gaps": 0,
-            "published": 0, "loop_latency_samples": samples, "loop_latency_p50_ms": 0.75,
-            "loop_latency_p99_ms": 1.5, "loop_latency_max_ms": 3.0, "loop_latency_mean_ms": 0.8,
-            "service": ServiceKind::PlantSim.code(), "state": state.code(), "pid": 1, "reserved": 0
-        }))
-        .expect("health")
+        Health {
+            loop_latency_samples: samples,
+            loop_latency_p50_ms: 0.75,
+            loop_latency_p99_ms: 1.5,
+            loop_latency_max_ms: 3.0,
+            loop_latency_mean_ms: 0.8,
+            ..Health::new(ServiceKind::PlantSim, state, 1, 1.0)
+        }
     }
 
     #[test]

@@ -70,6 +70,7 @@ impl LoopLatency {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hexa_msgs::{HealthState, ServiceKind};
 
     #[test]
     fn no_command_no_figures() {
@@ -105,24 +106,7 @@ mod tests {
     #[test]
     fn a_heartbeat_carries_the_figures() {
         let mut l = LoopLatency::new();
-        let mut h = Health {
-            stamp_s: 0.0,
-            wall_ns: 0,
-            seq: 0,
-            received: 0,
-            malformed: 0,
-            gaps: 0,
-            published: 0,
-            loop_latency_samples: 0,
-            loop_latency_p50_ms: 0.0,
-            loop_latency_p99_ms: 0.0,
-            loop_latency_max_ms: 0.0,
-            loop_latency_mean_ms: 0.0,
-            service: 0,
-            state: 1,
-            pid: 1,
-            reserved: 0,
-        };
+        let mut h = Health::new(ServiceKind::PlantSim, HealthState::Ok, 1, 0.0);
         l.fill(&mut h);
         assert_eq!(
             h.loop_latency_samples, 0,

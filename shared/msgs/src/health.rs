@@ -85,6 +85,29 @@ pub struct Health {
 }
 
 impl Health {
+    /// A heartbeat of `service` in `state` from process `pid`, stamped `stamp_s`, with every
+    /// count and figure zero (the publisher fills in its own).
+    pub fn new(service: ServiceKind, state: HealthState, pid: u32, stamp_s: f64) -> Self {
+        Self {
+            stamp_s,
+            wall_ns: 0,
+            seq: 0,
+            received: 0,
+            malformed: 0,
+            gaps: 0,
+            published: 0,
+            loop_latency_samples: 0,
+            loop_latency_p50_ms: 0.0,
+            loop_latency_p99_ms: 0.0,
+            loop_latency_max_ms: 0.0,
+            loop_latency_mean_ms: 0.0,
+            service: service.code(),
+            state: state.code(),
+            pid,
+            reserved: 0,
+        }
+    }
+
     /// The service.
     pub fn service(&self) -> Result<ServiceKind, UnknownCode> {
         ServiceKind::from_code(self.service)

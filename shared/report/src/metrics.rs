@@ -80,22 +80,12 @@ mod tests {
 
     fn beat(service: ServiceKind, pid: u32, samples: u64, p99: f64) -> Health {
         Health {
-            stamp_s: 0.0,
-            wall_ns: 0,
-            seq: 0,
-            received: 0,
-            malformed: 0,
-            gaps: 0,
-            published: 0,
             loop_latency_samples: samples,
             loop_latency_p50_ms: p99 / 2.0,
             loop_latency_p99_ms: p99,
             loop_latency_max_ms: 2.0 * p99,
             loop_latency_mean_ms: p99 / 2.0,
-            service: service.code(),
-            state: HealthState::Ok.code(),
-            pid,
-            reserved: 0,
+            ..Health::new(service, HealthState::Ok, pid, 0.0)
         }
     }
 

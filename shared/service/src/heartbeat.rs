@@ -56,22 +56,13 @@ impl Heartbeat {
         self.state = state;
         self.last = Some(Instant::now());
         let mut msg = Health {
-            stamp_s,
             wall_ns: wall_ns(),
             seq: self.seq,
             received: links.iter().map(|l| l.received).sum(),
             malformed: links.iter().map(|l| l.malformed).sum(),
             gaps: links.iter().map(|l| l.gaps).sum(),
             published,
-            loop_latency_samples: 0,
-            loop_latency_p50_ms: 0.0,
-            loop_latency_p99_ms: 0.0,
-            loop_latency_max_ms: 0.0,
-            loop_latency_mean_ms: 0.0,
-            service: self.service.code(),
-            state: state.code(),
-            pid: std::process::id(),
-            reserved: 0,
+            ..Health::new(self.service, state, std::process::id(), stamp_s)
         };
         fill(&mut msg);
         self.seq += 1;
