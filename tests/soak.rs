@@ -309,6 +309,12 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
         r.log_files.len(),
         100.0 * missing as f64 / seen.max(1) as f64
     );
+    if let Some(l) = hexa_report::control_loop_latency(&r.seen.health) {
+        eprintln!(
+            "SOAK {tag}: control-loop latency (the plant's last heartbeat): p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} commands",
+            l.p50, l.p99, l.max, l.commands
+        );
+    }
     eprintln!(
         "SOAK {tag}: plant failsafe episodes {}, min clearance {:.3} m, safety violations {} samples, services not exiting 0: {:?}",
         r.failsafe_episodes, r.min_clearance, r.violations, r.failed

@@ -34,7 +34,7 @@ pub use export::{TOPIC_COLUMNS, export_csv};
 pub use fig_sysid::{ModelSeries, ValidationPlot, write_validation_figure};
 pub use hexa_sim::Metrics;
 pub use markdown::{write_compare, write_report};
-pub use metrics::metrics_from_log;
+pub use metrics::{control_loop_latency, metrics_from_log};
 pub use run::{Run, RunSource};
 
 /// The figures of a report: file stem and what it shows.
