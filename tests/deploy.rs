@@ -375,14 +375,19 @@ fn check_flight(name: &str, log: &Path) -> hexa_sim::Metrics {
     let flown = recorded.true_state.last().map_or(0.0, |s| s.stamp_s);
     eprintln!(
         "figure {name}: flown {flown:.2} s, rmse {:.4} m ({:+.1} % vs lockstep {:.4}), max err {:.3} m, \
-         min clearance {:?} m, violations {}, hover ticks {}",
+         min clearance {:?} m, violations {}, hover ticks {}, control-loop latency {}",
         m.rmse_pos_m,
         100.0 * (m.rmse_pos_m / lockstep.rmse_pos_m - 1.0),
         lockstep.rmse_pos_m,
         m.max_pos_err_m,
         m.min_clearance_m,
         m.safety_violations,
-        m.hover_ticks
+        m.hover_ticks,
+        m.control_loop_latency_ms
+            .map_or("not in the log".to_string(), |l| format!(
+                "p50 {:.3} / p99 {:.3} / max {:.3} ms over {} commands",
+                l.p50, l.p99, l.max, l.commands
+            ))
     );
     assert!(flown >= 60.0, "{name}: only {flown} s in the log");
     assert_eq!(m.safety_violations, 0, "{name}: safety violations");
