@@ -81,10 +81,37 @@ fn lockstep_run_across_processes_matches_sim_bit_for_bit() {
         latency["max"].as_f64().expect("max"),
     );
     assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{latency}");
-    assert!(
-        serde_json::to_value(&sim.metrics).expect("json")["control_loop_latency_ms"].is_null(),
+    assert_eq!(
+        sim.metrics.control_loop_latency_ms, None,
         "one process has no control loop between processes to measure"
     );
+
+    // The plant's heartbeats export with their latency columns, one value per column.
+    let csv = out.join("csv");
+    let export = Command::new(hexa_tests::hexa_exe())
+        .args(["export"])
+        .arg(out.join("log.mcap"))
+        .arg("--csv")
+        .arg(&csv)
+        .status()
+        .expect("hexa export");
+    assert!(export.success());
+    let health = std::fs::read_to_string(csv.join("health.csv")).expect("health.csv");
+    let mut lines = health.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let samples = header
+        .iter()
+        .position(|c| *c == "loop_latency_samples")
+        .expect("a latency column");
+    let mut plant_rows_with_latency = 0;
+    for line in lines {
+        let row: Vec<&str> = line.split(',').collect();
+        assert_eq!(row.len(), header.len(), "health.csv row {line}");
+        if row[3] == "PlantSim" && row[samples] != "0" {
+            plant_rows_with_latency += 1;
+        }
+    }
+    assert!(plant_rows_with_latency > 0, "{health}");
 
     // The mcap tooling reads the file with the logger's counts.
     let script = r#"

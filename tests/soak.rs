@@ -311,7 +311,7 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
     );
     if let Some(l) = hexa_report::control_loop_latency(&r.seen.health) {
         eprintln!(
-            "SOAK {tag}: control-loop latency (the plant's last heartbeat): p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} commands",
+            "SOAK {tag}: control-loop latency (the plant process that measured the most commands): p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} commands",
             l.p50, l.p99, l.max, l.commands
         );
     }

@@ -8,7 +8,7 @@ use anyhow::{Context, bail};
 use hexa_bus::{Bus, BusConfig, IceoryxSettings, TransportKind, topics};
 use hexa_scenario::Scenario;
 use hexa_service::{Clock, StopFlag};
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -206,11 +206,17 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         }
         // Every service beats on this topic: look at each beat for the plant's.
         while let Some(h) = health.try_recv()? {
-            progress.health(h);
+            progress.health(h, Instant::now());
         }
         if !a.quiet && last_print.elapsed() >= Duration::from_millis(500) {
-            if let Some(line) = progress.line(duration) {
-                eprint!("\r{line}");
+            if let Some(line) = progress.line(duration, Instant::now()) {
+                // On a terminal, also clear whatever a wider line left.
+                let clear = if std::io::stderr().is_terminal() {
+                    "\x1b[K"
+                } else {
+                    ""
+                };
+                eprint!("\r{line}{clear}");
                 let _ = std::io::stderr().flush();
             }
             last_print = Instant::now();

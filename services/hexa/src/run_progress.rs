@@ -1,14 +1,18 @@
 //! `hexa run`'s progress line: simulated time, the controller's last tick (solve time and
-//! command mode) and, from the plant's heartbeat, the control-loop latency so far and whether
-//! the plant is hovering on its watchdog.
+//! command mode) and, from the plant's heartbeat, the control-loop latency so far and how the
+//! plant is (`HOVER` while its watchdog holds, `SILENT` when its heartbeats stop).
 
 use hexa_msgs::{CommandMode, ControllerTelemetry, Health, HealthState, ServiceKind};
+use std::time::{Duration, Instant};
+
+/// A plant heartbeat older than this (it beats every second) no longer says how the plant is.
+const PLANT_SILENT: Duration = Duration::from_secs(3);
 
 /// What the launcher has seen of the run so far.
 #[derive(Debug, Default)]
 pub struct Progress {
     tick: Option<ControllerTelemetry>,
-    plant: Option<Health>,
+    plant: Option<(Health, Instant)>,
 }
 
 impl Progress {
@@ -17,35 +21,37 @@ impl Progress {
         self.tick = Some(t);
     }
 
-    /// A heartbeat; only the plant's are kept.
-    pub fn health(&mut self, h: Health) {
+    /// A heartbeat that arrived at `at`; only the plant's are kept.
+    pub fn health(&mut self, h: Health, at: Instant) {
         if h.service() == Ok(ServiceKind::PlantSim) {
-            self.plant = Some(h);
+            self.plant = Some((h, at));
         }
     }
 
-    /// The line, once the controller has ticked.
-    pub fn line(&self, duration_s: f64) -> Option<String> {
+    /// The line at `now`, of fixed width while the figures fit (a `\r` redraw leaves nothing
+    /// of a longer predecessor), once the controller has ticked.
+    pub fn line(&self, duration_s: f64, now: Instant) -> Option<String> {
         let t = self.tick.as_ref()?;
         let mode = CommandMode::from_code(t.mode).map_or("?".into(), |m| format!("{m:?}"));
         let mut line = format!(
-            "  t = {:6.1} / {duration_s:.0} s   solve {:6.2} ms   mode {mode:<9}",
+            "t = {:6.1}/{duration_s:.0} s  solve {:5.2} ms  {mode:<9}",
             t.stamp_s,
             t.solve_time_s * 1e3
         );
-        if let Some(p) = &self.plant {
+        if let Some((p, at)) = &self.plant {
             if p.loop_latency_samples > 0 {
-                line += &format!(
-                    "   loop p50 {:5.2} / p99 {:5.2} ms",
-                    p.loop_latency_p50_ms, p.loop_latency_p99_ms
-                );
+                line += &format!("  loop p99 {:5.2} ms", p.loop_latency_p99_ms);
             }
-            let state = p.state().map_or("?".into(), |s| format!("{s:?}"));
-            if p.state() == Ok(HealthState::Failsafe) {
-                line += "   plant HOVERING (no valid command)";
+            let state = if now.saturating_duration_since(*at) > PLANT_SILENT {
+                "SILENT".to_string()
             } else {
-                line += &format!("   plant {state:<8}");
-            }
+                match p.state() {
+                    Ok(HealthState::Failsafe) => "HOVER".to_string(),
+                    Ok(s) => format!("{s:?}"),
+                    Err(_) => "?".to_string(),
+                }
+            };
+            line += &format!("  plant {state:<8}");
         }
         Some(line)
     }
@@ -81,23 +87,32 @@ mod tests {
     #[test]
     fn nothing_to_show_before_the_first_tick() {
         let mut p = Progress::default();
-        p.health(plant(HealthState::Ok, 3));
-        assert_eq!(p.line(100.0), None);
+        p.health(plant(HealthState::Ok, 3), Instant::now());
+        assert_eq!(p.line(100.0, Instant::now()), None);
     }
 
     #[test]
     fn the_line_shows_the_plants_latency_and_its_hover() {
         let mut p = Progress::default();
+        let now = Instant::now();
         p.tick(telemetry(12.3));
-        let line = p.line(100.0).expect("line");
-        assert!(line.contains("t =   12.3 / 100 s"), "{line}");
+        let line = p.line(100.0, now).expect("line");
+        assert!(
+            line.starts_with("t =   12.3/100 s  solve  0.40 ms  "),
+            "{line}"
+        );
         assert!(!line.contains("loop"), "no heartbeat yet: {line}");
-        p.health(plant(HealthState::Ok, 3));
-        let line = p.line(100.0).expect("line");
-        assert!(line.contains("loop p50  0.75 / p99  1.50 ms"), "{line}");
-        assert!(line.contains("plant Ok"), "{line}");
-        p.health(plant(HealthState::Failsafe, 3));
-        assert!(p.line(100.0).expect("line").contains("HOVERING"));
+        p.health(plant(HealthState::Ok, 3), now);
+        let ok = p.line(100.0, now).expect("line");
+        assert!(ok.contains("loop p99  1.50 ms"), "{ok}");
+        assert!(ok.contains("plant Ok"), "{ok}");
+        p.health(plant(HealthState::Failsafe, 3), now);
+        let hover = p.line(100.0, now).expect("line");
+        assert!(hover.contains("plant HOVER"), "{hover}");
+        assert_eq!(hover.len(), ok.len(), "a redraw covers the line before");
+        assert!(ok.len() <= 80, "fits a terminal: {} columns", ok.len());
+        let later = now + Duration::from_secs(5);
+        assert!(p.line(100.0, later).expect("line").contains("plant SILENT"));
     }
 
     #[test]
@@ -106,7 +121,11 @@ mod tests {
         p.tick(telemetry(1.0));
         let mut h = plant(HealthState::Failsafe, 3);
         h.service = ServiceKind::Controller.code();
-        p.health(h);
-        assert!(!p.line(100.0).expect("line").contains("plant"));
+        p.health(h, Instant::now());
+        assert!(
+            !p.line(100.0, Instant::now())
+                .expect("line")
+                .contains("plant")
+        );
     }
 }

@@ -50,3 +50,27 @@ pub fn for_message(name: &str) -> (String, serde_json::Value) {
         serde_json::json!({ "type": "object", "title": format!("hexa.{name}"), "properties": props }),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hexa_msgs::{Health, HealthState, ServiceKind, StateSource, VehicleState};
+    use std::collections::BTreeSet;
+
+    fn keys(v: &serde_json::Value) -> BTreeSet<String> {
+        v.as_object().expect("an object").keys().cloned().collect()
+    }
+
+    #[test]
+    fn the_schemas_name_every_field_of_the_messages() {
+        let health = Health::new(ServiceKind::PlantSim, HealthState::Ok, 1, 0.0);
+        let state = VehicleState::new(0.0, 0, [0.0; 8], StateSource::Measured);
+        for (name, msg) in [
+            ("health", serde_json::to_value(health).expect("json")),
+            ("state", serde_json::to_value(state).expect("json")),
+        ] {
+            let (_, schema) = for_message(name);
+            assert_eq!(keys(&schema["properties"]), keys(&msg), "{name}");
+        }
+    }
+}

@@ -114,5 +114,9 @@ mod tests {
         assert_eq!(l.commands, 600);
         assert_eq!(l.p99, 1.5);
         assert_eq!(l.max, 3.0);
+        // A restarted plant that has flown longer since wins.
+        let mut later = beats.to_vec();
+        later.push(beat(ServiceKind::PlantSim, 7, 900, 2.5));
+        assert_eq!(control_loop_latency(&later).expect("latency").commands, 900);
     }
 }
