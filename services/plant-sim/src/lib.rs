@@ -256,7 +256,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(lat) = watchdog.latency.figures() {
         eprintln!(
             "plant-sim: control-loop latency (state published → command received, solve included): p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms  ({} commands)",
-            lat.p50, lat.p99, lat.max, lat.samples
+            lat.p50, lat.p99, lat.max, lat.commands
         );
     }
     let linger = Instant::now() + Duration::from_secs_f64(args.linger_s.max(0.0));

@@ -8,6 +8,7 @@
 
 use hdrhistogram::Histogram;
 use hexa_msgs::Health;
+use hexa_sim::ControlLoopLatency;
 
 /// Longest latency kept apart from the rest \[ns\]; longer ones count as this.
 const HIGHEST_NS: u64 = 60_000_000_000;
@@ -15,16 +16,6 @@ const HIGHEST_NS: u64 = 60_000_000_000;
 /// The distribution of the control-loop latency so far.
 pub(crate) struct LoopLatency {
     ns: Histogram<u64>,
-}
-
-/// Its figures \[ms\].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct LatencyFigures {
-    pub(crate) samples: u64,
-    pub(crate) p50: f64,
-    pub(crate) p99: f64,
-    pub(crate) max: f64,
-    pub(crate) mean: f64,
 }
 
 impl LoopLatency {
@@ -41,13 +32,13 @@ impl LoopLatency {
     }
 
     /// The figures, or `None` before the first command.
-    pub(crate) fn figures(&self) -> Option<LatencyFigures> {
+    pub(crate) fn figures(&self) -> Option<ControlLoopLatency> {
         if self.ns.is_empty() {
             return None;
         }
         let ms = |ns: u64| ns as f64 * 1e-6;
-        Some(LatencyFigures {
-            samples: self.ns.len(),
+        Some(ControlLoopLatency {
+            commands: self.ns.len(),
             p50: ms(self.ns.value_at_quantile(0.50)),
             p99: ms(self.ns.value_at_quantile(0.99)),
             max: ms(self.ns.max()),
@@ -58,7 +49,7 @@ impl LoopLatency {
     /// Writes the figures into a heartbeat (nothing before the first command).
     pub(crate) fn fill(&self, h: &mut Health) {
         if let Some(f) = self.figures() {
-            h.loop_latency_samples = f.samples;
+            h.loop_latency_samples = f.commands;
             h.loop_latency_p50_ms = f.p50;
             h.loop_latency_p99_ms = f.p99;
             h.loop_latency_max_ms = f.max;
@@ -85,7 +76,7 @@ mod tests {
             l.record(us * 1000);
         }
         let f = l.figures().expect("figures");
-        assert_eq!(f.samples, 1000);
+        assert_eq!(f.commands, 1000);
         let close = |got: f64, want: f64| (got - want).abs() <= 1e-3 * want;
         assert!(close(f.p50, 0.500), "p50 {}", f.p50);
         assert!(close(f.p99, 0.990), "p99 {}", f.p99);
@@ -99,7 +90,7 @@ mod tests {
         l.record(0);
         l.record(u64::MAX);
         let f = l.figures().expect("figures");
-        assert_eq!(f.samples, 2);
+        assert_eq!(f.commands, 2);
         assert!(f.max >= 59_000.0 && f.max <= 60_100.0, "max {}", f.max);
     }
 
