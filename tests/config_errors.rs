@@ -33,6 +33,12 @@ fn run(service: &str, scenario: &Path, config: Option<&Path>) -> (bool, String) 
         // A domain of its own, should a case get as far as the bus.
         None => c.args(["--domain", &hexa_tests::unique("cfg")]),
     };
+    refusal(c)
+}
+
+/// Runs `c`, which should refuse its configuration: (exit ok, stderr). A process that starts
+/// instead is killed after 30 s (and the case fails).
+fn refusal(mut c: Command) -> (bool, String) {
     let mut child = c
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -219,4 +225,34 @@ fn bad_service_configs_are_refused_naming_file_and_field() {
         }
     }
     eprintln!("FIGURE config-errors (service):\n{}", rows.join("\n"));
+}
+
+#[test]
+fn bad_bridge_configs_are_refused_naming_file_and_field() {
+    let dir = tmp_dir("cfg-bridge");
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            "unknown topic",
+            "to_zenoh = [\"state\", \"stat\"]\n",
+            "to_zenoh",
+        ),
+        (
+            "topic in another case",
+            "from_zenoh = [\"Command\"]\n",
+            "from_zenoh",
+        ),
+        ("unknown key", "to_zenohh = [\"state\"]\n", "to_zenohh"),
+    ];
+    let mut rows = Vec::new();
+    for (i, (name, text, field)) in cases.iter().enumerate() {
+        let file = dir.join(format!("bridge{i}.toml"));
+        std::fs::write(&file, text).expect("write");
+        let mut c = Command::new(hexa_exe());
+        c.arg("bridge")
+            .arg("--config")
+            .arg(&file)
+            .args(["--domain", &hexa_tests::unique("cfgb")]);
+        check(name, &file, field, refusal(c), &mut rows);
+    }
+    eprintln!("FIGURE config-errors (bridge):\n{}", rows.join("\n"));
 }

@@ -161,7 +161,8 @@ fn sim_writes_a_report_whose_metrics_equal_the_printed_ones() {
         "--csv",
         csv.to_str().expect("utf-8"),
     ]);
-    for (topic, columns) in hexa_report::TOPIC_COLUMNS {
+    for topic in hexa_msgs::TopicName::ALL {
+        let columns = hexa_report::columns(topic);
         let text = std::fs::read_to_string(csv.join(format!("{topic}.csv"))).expect("csv");
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().expect("header").split(',').collect();
@@ -194,7 +195,11 @@ fn a_log_without_its_scenario_needs_one_named() {
         let mut rec =
             hexa_log::Recorder::create(&log, std::time::Duration::from_secs(1)).expect("create");
         let s = hexa_msgs::VehicleState::new(0.0, 0, [0.0; 8], hexa_msgs::StateSource::True);
-        rec.record("/hexa/hexa1/true_state", &s, 0).expect("record");
+        let channel = hexa_log::Channel::new(
+            &hexa_msgs::VehicleId::default(),
+            hexa_msgs::topic::TRUE_STATE,
+        );
+        rec.record(&channel, &s, 0).expect("record");
         rec.finish().expect("finish");
     }
     let out = Command::new(hexa_tests::hexa_exe())

@@ -5,7 +5,7 @@
 
 use hexa_bus::{Bus, BusConfig, IceoryxSettings, LinkStats, TransportKind, topics};
 use hexa_msgs::{
-    ControllerTelemetry, Health, HealthState, ServiceKind, VehicleState, VelocityCommand,
+    ControllerTelemetry, Health, HealthState, ServiceKind, TopicName, VehicleState, VelocityCommand,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -43,14 +43,7 @@ pub struct Seen {
 }
 
 /// The topics of [`Seen::stats`], in its order.
-pub const STAT_TOPICS: [&str; 6] = [
-    "true_state",
-    "state",
-    "command",
-    "telemetry",
-    "health",
-    "obstacles",
-];
+pub const STAT_TOPICS: [TopicName; 6] = TopicName::ALL;
 
 impl Seen {
     /// The simulated time now: the newest true-state stamp (0 before the plant starts).
@@ -68,11 +61,11 @@ impl Seen {
 
     /// The link counters of every topic but `health`, with the topic's name: health has one
     /// publisher per service, so its sequence numbers interleave and its gaps count nothing.
-    pub fn sequenced_stats(&self) -> impl Iterator<Item = (&'static str, &LinkStats)> {
+    pub fn sequenced_stats(&self) -> impl Iterator<Item = (TopicName, &LinkStats)> {
         STAT_TOPICS
             .into_iter()
             .zip(&self.stats)
-            .filter(|(name, _)| *name != "health")
+            .filter(|(name, _)| *name != TopicName::Health)
     }
 
     /// Health messages of one service.
@@ -173,14 +166,14 @@ impl Observer {
                         count: m.count,
                     });
                 }
-                g.stats = [
-                    *true_state.stats(),
-                    *state.stats(),
-                    *command.stats(),
-                    *telemetry.stats(),
-                    *health.stats(),
-                    *obstacles.stats(),
-                ];
+                g.stats = STAT_TOPICS.map(|topic| match topic {
+                    TopicName::State => *state.stats(),
+                    TopicName::TrueState => *true_state.stats(),
+                    TopicName::Command => *command.stats(),
+                    TopicName::Obstacles => *obstacles.stats(),
+                    TopicName::Telemetry => *telemetry.stats(),
+                    TopicName::Health => *health.stats(),
+                });
             }
             Ok(())
         });

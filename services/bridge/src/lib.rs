@@ -5,7 +5,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use hexa_bus::{Bridge, BridgeConfig, BusConfig, TransportArgs};
+use hexa_bus::{Bridge, BridgeConfig, BusConfig, TransportArgs, topics::TopicName};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -19,12 +19,12 @@ pub struct Args {
     /// Bridge configuration (TOML: vehicle, [iceoryx2], [zenoh], to_zenoh, from_zenoh); flags override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Topic to forward from iceoryx2 to Zenoh (repeatable): state, true_state, command, obstacles, telemetry, health.
-    #[arg(long = "to-zenoh", value_name = "TOPIC")]
-    pub to_zenoh: Vec<String>,
+    /// Topic to forward from iceoryx2 to Zenoh (repeatable).
+    #[arg(long = "to-zenoh", value_name = "TOPIC", value_enum)]
+    pub to_zenoh: Vec<TopicName>,
     /// Topic to forward from Zenoh to iceoryx2 (repeatable).
-    #[arg(long = "from-zenoh", value_name = "TOPIC")]
-    pub from_zenoh: Vec<String>,
+    #[arg(long = "from-zenoh", value_name = "TOPIC", value_enum)]
+    pub from_zenoh: Vec<TopicName>,
     /// Node name (iceoryx2 node and Zenoh liveliness token).
     #[arg(long, default_value = "bridge")]
     pub node: String,
@@ -87,8 +87,11 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         }
     }
     println!(
-        "ready: bridging vehicle {} domain {} (to zenoh: {:?}, from zenoh: {:?})",
-        cfg.vehicle, cfg.iceoryx2.domain, cfg.to_zenoh, cfg.from_zenoh
+        "ready: bridging vehicle {} domain {} (to zenoh: [{}], from zenoh: [{}])",
+        cfg.vehicle,
+        cfg.iceoryx2.domain,
+        names(&cfg.to_zenoh),
+        names(&cfg.from_zenoh)
     );
     while !stop.load(Ordering::Relaxed) && bridge.is_healthy() {
         std::thread::sleep(Duration::from_millis(50));
@@ -108,6 +111,14 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::FAILURE
     })
+}
+
+fn names(topics: &[TopicName]) -> String {
+    topics
+        .iter()
+        .map(|t| t.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Parses the arguments and runs; errors go to stderr with exit 1.

@@ -9,6 +9,7 @@
 use crate::bus_cmd::EchoSummary;
 use crate::procs::{Proc, free_port};
 use anyhow::bail;
+use hexa_msgs::TopicName;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -52,10 +53,11 @@ struct Measure {
 
 fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Result<Measure> {
     let topic = match payload {
-        "state" => "state",
-        "obstacles64" => "obstacles",
+        "state" => TopicName::State,
+        "obstacles64" => TopicName::Obstacles,
         other => bail!("unknown payload {other:?}"),
-    };
+    }
+    .as_str();
     let id = format!("bench{}x{run}", std::process::id());
     let count = a.messages.to_string();
     let rate = a.rate.to_string();

@@ -4,7 +4,7 @@
 use anyhow::{Context, bail};
 use hexa_bus::{Bus, BusConfig, TransportArgs, topics};
 use hexa_msgs::{
-    ControllerTelemetry, Health, Message, Obstacle, ObstacleSet, StateSource, VehicleState,
+    Message, Obstacle, ObstacleSet, StateSource, Topic, TopicName, TopicVisitor, VehicleState,
     VelocityCommand, wall_ns,
 };
 use serde::Serialize;
@@ -28,8 +28,9 @@ pub enum BusCommand {
 /// `hexa bus echo`.
 #[derive(Debug, clap::Args)]
 pub struct EchoArgs {
-    /// Topic: state, true_state, command, obstacles, telemetry, health.
-    pub topic: String,
+    /// The topic.
+    #[arg(value_enum)]
+    pub topic: TopicName,
     /// Stop after this many messages.
     #[arg(long)]
     pub count: Option<u64>,
@@ -53,9 +54,10 @@ pub struct EchoArgs {
 /// `hexa bus burst`.
 #[derive(Debug, clap::Args)]
 pub struct BurstArgs {
-    /// Topic: state (VehicleState messages) or obstacles (ObstacleSet messages).
-    #[arg(long, default_value = "state")]
-    pub topic: String,
+    /// Topic: state (VehicleState messages), obstacles (ObstacleSet) or command
+    /// (VelocityCommand).
+    #[arg(long, value_enum, default_value_t = TopicName::State)]
+    pub topic: TopicName,
     /// Messages to publish.
     #[arg(long, default_value_t = 1000)]
     pub count: u64,
@@ -130,21 +132,17 @@ pub struct EchoSummary {
 }
 
 fn echo(a: &EchoArgs) -> anyhow::Result<ExitCode> {
-    match a.topic.as_str() {
-        "state" => echo_topic(a, topics::STATE),
-        "true_state" => echo_topic(a, topics::TRUE_STATE),
-        "command" => echo_topic(a, topics::COMMAND),
-        "obstacles" => echo_topic(a, topics::OBSTACLES),
-        "telemetry" => echo_topic::<ControllerTelemetry>(a, topics::TELEMETRY),
-        "health" => echo_topic::<Health>(a, topics::HEALTH),
-        other => bail!(
-            "unknown topic {other:?} (known: {})",
-            topics::ALL_TOPICS.join(", ")
-        ),
+    struct Echo<'a>(&'a EchoArgs);
+    impl TopicVisitor for Echo<'_> {
+        type Output = anyhow::Result<ExitCode>;
+        fn visit<T: Message>(self, topic: Topic<T>) -> Self::Output {
+            echo_topic(self.0, topic)
+        }
     }
+    a.topic.visit(Echo(a))
 }
 
-fn echo_topic<T: Message>(a: &EchoArgs, topic: hexa_bus::Topic<T>) -> anyhow::Result<ExitCode> {
+fn echo_topic<T: Message>(a: &EchoArgs, topic: Topic<T>) -> anyhow::Result<ExitCode> {
     let bus = open(&a.transport, &format!("echo-{}", std::process::id()))?;
     let mut sub = bus.subscriber(topic)?;
     sub.set_spin(Duration::from_micros(a.spin_us));
@@ -215,14 +213,14 @@ fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
         Obstacles(hexa_bus::Publisher<ObstacleSet>, Box<ObstacleSet>),
         Command(hexa_bus::Publisher<VelocityCommand>),
     }
-    let mut p = match a.topic.as_str() {
-        "state" => P::State(bus.publisher(topics::STATE)?),
-        "obstacles" => P::Obstacles(
+    let mut p = match a.topic {
+        TopicName::State => P::State(bus.publisher(topics::STATE)?),
+        TopicName::Obstacles => P::Obstacles(
             bus.publisher(topics::OBSTACLES)?,
             Box::new(ObstacleSet::from_slice(0.0, 0, &obstacles).context("--obstacles")?),
         ),
-        "command" => P::Command(bus.publisher(topics::COMMAND)?),
-        other => bail!("burst publishes state, obstacles or command, not {other:?}"),
+        TopicName::Command => P::Command(bus.publisher(topics::COMMAND)?),
+        other => bail!("burst publishes state, obstacles or command, not {other}"),
     };
     std::thread::sleep(Duration::from_secs_f64(a.settle.max(0.0)));
     let start = Instant::now();

@@ -7,7 +7,7 @@
 
 use anyhow::Context;
 use hexa_bus::topics;
-use hexa_log::{Recorder, channel_topic};
+use hexa_log::{Channel, Recorder};
 use hexa_msgs::{ObstacleSet, StateSource, VehicleState};
 use hexa_scenario::Scenario;
 use hexa_service::convert;
@@ -22,16 +22,15 @@ fn sim_ns(t_s: f64) -> u64 {
 /// Writes `result` of flying `scenario` to the MCAP file `path`.
 pub fn write(path: &Path, scenario: &Scenario, result: &SimResult) -> anyhow::Result<()> {
     let vehicle = hexa_bus::BusConfig::default().vehicle;
-    let topic = |name: &str| channel_topic(vehicle.as_str(), name);
     let (state_t, true_t) = (
-        topic(topics::STATE.name()),
-        topic(topics::TRUE_STATE.name()),
+        Channel::new(&vehicle, topics::STATE),
+        Channel::new(&vehicle, topics::TRUE_STATE),
     );
     let (command_t, obstacles_t) = (
-        topic(topics::COMMAND.name()),
-        topic(topics::OBSTACLES.name()),
+        Channel::new(&vehicle, topics::COMMAND),
+        Channel::new(&vehicle, topics::OBSTACLES),
     );
-    let telemetry_t = topic(topics::TELEMETRY.name());
+    let telemetry_t = Channel::new(&vehicle, topics::TELEMETRY);
 
     // No timed flushes: the file is written in one go and finished.
     let mut rec = Recorder::create(path, Duration::from_secs(3600))?;

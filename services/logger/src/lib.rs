@@ -9,9 +9,9 @@
 
 #![warn(missing_docs)]
 
-use hexa_bus::{Bus, Subscriber, topics};
-use hexa_log::{Recorder, channel_topic};
-use hexa_msgs::{HealthState, Message, ServiceKind};
+use hexa_bus::{Bus, LinkStats, Subscriber};
+use hexa_log::{Channel, Recorder};
+use hexa_msgs::{HealthState, Message, ServiceKind, Topic, TopicName, TopicVisitor};
 use hexa_service::{Heartbeat, StopFlag};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -39,28 +39,71 @@ pub struct Args {
     pub transport: hexa_bus::TransportArgs,
 }
 
+/// One topic's subscription and its log channel.
 struct Tap<T: Message> {
     sub: Subscriber<T>,
-    topic: String,
+    channel: Channel<T>,
 }
 
-impl<T: Message> Tap<T> {
-    fn new(bus: &Bus, topic: hexa_bus::Topic<T>) -> anyhow::Result<Self> {
-        Ok(Self {
-            sub: bus.subscriber(topic)?,
-            topic: channel_topic(bus.vehicle().as_str(), topic.name()),
-        })
+/// A tap of any topic.
+trait Recording {
+    /// The topic.
+    fn topic(&self) -> TopicName;
+    /// Waits up to `timeout` for a message and records it; true when one came.
+    fn record_next(&mut self, rec: &mut Recorder, timeout: Duration) -> anyhow::Result<bool>;
+    /// Records everything waiting; returns how many.
+    fn drain(&mut self, rec: &mut Recorder) -> anyhow::Result<usize>;
+    /// The subscription's counters.
+    fn stats(&self) -> &LinkStats;
+}
+
+impl<T: Message> Recording for Tap<T> {
+    fn topic(&self) -> TopicName {
+        self.channel.topic().name()
     }
 
-    /// Records everything waiting; returns how many.
+    fn record_next(&mut self, rec: &mut Recorder, timeout: Duration) -> anyhow::Result<bool> {
+        let Some(m) = self.sub.recv_timeout(timeout)? else {
+            return Ok(false);
+        };
+        rec.record(&self.channel, &m, hexa_msgs::wall_ns())?;
+        Ok(true)
+    }
+
     fn drain(&mut self, rec: &mut Recorder) -> anyhow::Result<usize> {
         let mut n = 0;
         while let Some(m) = self.sub.try_recv()? {
-            rec.record(&self.topic, &m, hexa_msgs::wall_ns())?;
+            rec.record(&self.channel, &m, hexa_msgs::wall_ns())?;
             n += 1;
         }
         Ok(n)
     }
+
+    fn stats(&self) -> &LinkStats {
+        self.sub.stats()
+    }
+}
+
+/// Opens the tap of a topic.
+struct OpenTap<'a>(&'a Bus);
+
+impl TopicVisitor for OpenTap<'_> {
+    type Output = anyhow::Result<Box<dyn Recording>>;
+    fn visit<T: Message>(self, topic: Topic<T>) -> Self::Output {
+        Ok(Box::new(Tap {
+            sub: self.0.subscriber(topic)?,
+            channel: Channel::new(self.0.vehicle(), topic),
+        }))
+    }
+}
+
+/// The topic whose arrivals pace the loop: the true state comes at the plant's substep rate.
+const PACING: TopicName = TopicName::TrueState;
+
+/// Topics whose sequence gaps the logger reports at exit: one publisher each (health has one
+/// per service, so its sequence numbers interleave; obstacles are recomputed per state).
+fn reports_gaps(topic: TopicName) -> bool {
+    !matches!(topic, TopicName::Health | TopicName::Obstacles)
 }
 
 /// Runs until SIGINT/SIGTERM.
@@ -79,47 +122,34 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("reading the scenario {}: {e}", path.display()))?;
         rec.record_scenario(path, &text)?;
     }
-    let mut true_state = Tap::new(&bus, topics::TRUE_STATE)?;
-    let mut state = Tap::new(&bus, topics::STATE)?;
-    let mut command = Tap::new(&bus, topics::COMMAND)?;
-    let mut obstacles = Tap::new(&bus, topics::OBSTACLES)?;
-    let mut telemetry = Tap::new(&bus, topics::TELEMETRY)?;
-    let mut health = Tap::new(&bus, topics::HEALTH)?;
+    let mut taps = TopicName::ALL
+        .into_iter()
+        .map(|t| t.visit(OpenTap(&bus)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let mut heartbeat = Heartbeat::new(&bus, ServiceKind::Logger)?;
     println!("ready: logger → {}", out.display());
     loop {
         let stopping = stop.is_set();
-        // The true state comes at the plant's substep rate: block on it for pacing.
-        if let Some(m) = true_state.sub.recv_timeout(Duration::from_millis(10))? {
-            rec.record(&true_state.topic, &m, hexa_msgs::wall_ns())?;
+        let mut n = 0;
+        for tap in taps.iter_mut().filter(|t| t.topic() == PACING) {
+            n += usize::from(tap.record_next(&mut rec, Duration::from_millis(10))?);
         }
-        let mut n = true_state.drain(&mut rec)?;
-        n += state.drain(&mut rec)?;
-        n += command.drain(&mut rec)?;
-        n += obstacles.drain(&mut rec)?;
-        n += telemetry.drain(&mut rec)?;
-        n += health.drain(&mut rec)?;
+        for tap in &mut taps {
+            n += tap.drain(&mut rec)?;
+        }
         rec.flush_if_due()?;
-        let links = [
-            true_state.sub.stats(),
-            state.sub.stats(),
-            command.sub.stats(),
-            obstacles.sub.stats(),
-            telemetry.sub.stats(),
-            health.sub.stats(),
-        ];
+        let links: Vec<&LinkStats> = taps.iter().map(|t| t.stats()).collect();
         let total: u64 = rec.counts().values().sum();
         heartbeat.beat(0.0, HealthState::Ok, &links, total)?;
         if stopping && n == 0 {
             break;
         }
     }
-    let gaps: u64 = [&true_state.sub, &state.sub]
+    let gaps: u64 = taps
         .iter()
-        .map(|s| s.stats().gaps)
-        .sum::<u64>()
-        + command.sub.stats().gaps
-        + telemetry.sub.stats().gaps;
+        .filter(|t| reports_gaps(t.topic()))
+        .map(|t| t.stats().gaps)
+        .sum();
     let counts = rec.finish()?;
     println!("logged {} gaps {gaps}", serde_json_counts(&counts));
     Ok(())

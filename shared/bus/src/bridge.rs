@@ -8,9 +8,9 @@
 use crate::config::{BusConfig, IceoryxSettings, TransportKind, ZenohSettings};
 use crate::error::BusError;
 use crate::iox::{IoxContext, IoxPublisher};
-use crate::topics::{self, VehicleId};
+use crate::topics::{Topic, TopicName, TopicVisitor, VehicleId};
 use crate::zenoh_backend::{Received, ZenohContext};
-use hexa_msgs::{ControllerTelemetry, Health, Message, ObstacleSet, VehicleState, VelocityCommand};
+use hexa_msgs::Message;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -28,9 +28,9 @@ pub struct BridgeConfig {
     /// The Zenoh session to the other hosts.
     pub zenoh: ZenohSettings,
     /// Topics forwarded from iceoryx2 to Zenoh.
-    pub to_zenoh: Vec<String>,
+    pub to_zenoh: Vec<TopicName>,
     /// Topics forwarded from Zenoh to iceoryx2.
-    pub from_zenoh: Vec<String>,
+    pub from_zenoh: Vec<TopicName>,
 }
 
 /// Counters of one direction of one topic.
@@ -52,22 +52,9 @@ pub struct Bridge {
     counters: Vec<(String, Arc<RouteCounters>)>,
 }
 
-/// A topic name the bridge does not know.
-#[derive(Debug, thiserror::Error)]
-#[error("unknown topic {0:?} (known: {known})", known = topics::ALL_TOPICS.join(", "))]
-pub struct UnknownTopic(pub String);
-
 impl Bridge {
     /// Starts forwarding. `node` names the bridge's iceoryx2 node and liveliness token.
     pub fn start(config: &BridgeConfig, node: &str) -> Result<Self, BusError> {
-        for t in config.to_zenoh.iter().chain(&config.from_zenoh) {
-            if !topics::ALL_TOPICS.contains(&t.as_str()) {
-                return Err(BusError::Iceoryx {
-                    what: "bridge configuration",
-                    detail: UnknownTopic(t.clone()).to_string(),
-                });
-            }
-        }
         let bus_cfg = BusConfig {
             vehicle: config.vehicle.clone(),
             transport: TransportKind::Iceoryx2,
@@ -86,22 +73,34 @@ impl Bridge {
         };
         // Publishers into iceoryx2 first: their ids let the other direction drop echoes.
         let mut own_ids = Vec::new();
-        for topic in &config.from_zenoh {
-            let c = Arc::new(RouteCounters::default());
+        for &topic in &config.from_zenoh {
+            let counters = Arc::new(RouteCounters::default());
             bridge
                 .counters
-                .push((format!("{topic} zenoh→iceoryx2"), c.clone()));
-            let handle = spawn_from_zenoh(topic, &iox, &zenoh, stop.clone(), c, &mut own_ids)?;
-            bridge.threads.push((topic.clone(), handle));
+                .push((format!("{topic} zenoh→iceoryx2"), counters.clone()));
+            let handle = topic.visit(FromZenoh {
+                iox: &iox,
+                zenoh: &zenoh,
+                stop: stop.clone(),
+                counters,
+                own_ids: &mut own_ids,
+            })?;
+            bridge.threads.push((topic.to_string(), handle));
         }
-        for topic in &config.to_zenoh {
-            let c = Arc::new(RouteCounters::default());
+        for &topic in &config.to_zenoh {
+            let counters = Arc::new(RouteCounters::default());
             bridge
                 .counters
-                .push((format!("{topic} iceoryx2→zenoh"), c.clone()));
-            let own = own_ids.iter().find(|(t, _)| t == topic).map(|(_, id)| *id);
-            let handle = spawn_to_zenoh(topic, &iox, &zenoh, stop.clone(), c, own)?;
-            bridge.threads.push((topic.clone(), handle));
+                .push((format!("{topic} iceoryx2→zenoh"), counters.clone()));
+            let own = own_ids.iter().find(|(t, _)| *t == topic).map(|(_, id)| *id);
+            let handle = topic.visit(ToZenoh {
+                iox: &iox,
+                zenoh: &zenoh,
+                stop: stop.clone(),
+                counters,
+                own,
+            })?;
+            bridge.threads.push((topic.to_string(), handle));
         }
         // Announce only once every route's subscriber is declared: a peer that sees the token
         // has seen the subscriptions (declarations travel in order on a link).
@@ -167,40 +166,31 @@ impl Drop for Bridge {
 
 const POLL: Duration = Duration::from_millis(100);
 
-type OwnIds = Vec<(String, iceoryx2::identifiers::UniquePublisherId)>;
+type OwnIds = Vec<(TopicName, iceoryx2::identifiers::UniquePublisherId)>;
 
-macro_rules! by_topic {
-    ($topic:expr, $f:ident, $($arg:expr),*) => {
-        match $topic {
-            "state" | "true_state" => $f::<VehicleState>($topic, $($arg),*),
-            "command" => $f::<VelocityCommand>($topic, $($arg),*),
-            "obstacles" => $f::<ObstacleSet>($topic, $($arg),*),
-            "telemetry" => $f::<ControllerTelemetry>($topic, $($arg),*),
-            "health" => $f::<Health>($topic, $($arg),*),
-            other => Err(BusError::Iceoryx { what: "bridge", detail: UnknownTopic(other.into()).to_string() }),
-        }
-    };
-}
-
-fn spawn_from_zenoh(
-    topic: &str,
-    iox: &IoxContext,
-    zenoh: &ZenohContext,
+/// Zenoh → iceoryx2 for one topic: the visitor gives the route its message type.
+struct FromZenoh<'a> {
+    iox: &'a IoxContext,
+    zenoh: &'a ZenohContext,
     stop: Arc<AtomicBool>,
     counters: Arc<RouteCounters>,
-    own_ids: &mut OwnIds,
-) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
-    fn go<T: Message>(
-        topic: &str,
-        iox: &IoxContext,
-        zenoh: &ZenohContext,
-        stop: Arc<AtomicBool>,
-        counters: Arc<RouteCounters>,
-        own_ids: &mut OwnIds,
-    ) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
-        let publisher: IoxPublisher<T> = iox.publisher(topic)?;
-        own_ids.push((topic.to_string(), publisher.id()));
-        let subscriber = zenoh.subscriber(topic, true)?;
+    own_ids: &'a mut OwnIds,
+}
+
+impl TopicVisitor for FromZenoh<'_> {
+    type Output = Result<JoinHandle<Result<(), BusError>>, BusError>;
+
+    fn visit<T: Message>(self, topic: Topic<T>) -> Self::Output {
+        let FromZenoh {
+            iox,
+            zenoh,
+            stop,
+            counters,
+            own_ids,
+        } = self;
+        let publisher: IoxPublisher<T> = iox.publisher(topic.name())?;
+        own_ids.push((topic.name(), publisher.id()));
+        let subscriber = zenoh.subscriber(topic.name(), true)?;
         Ok(std::thread::spawn(move || {
             while !stop.load(Ordering::Relaxed) {
                 match subscriber.recv_timeout::<T>(POLL)? {
@@ -217,27 +207,30 @@ fn spawn_from_zenoh(
             Ok(())
         }))
     }
-    by_topic!(topic, go, iox, zenoh, stop, counters, own_ids)
 }
 
-fn spawn_to_zenoh(
-    topic: &str,
-    iox: &IoxContext,
-    zenoh: &ZenohContext,
+/// iceoryx2 → Zenoh for one topic, dropping what this bridge itself published (`own`).
+struct ToZenoh<'a> {
+    iox: &'a IoxContext,
+    zenoh: &'a ZenohContext,
     stop: Arc<AtomicBool>,
     counters: Arc<RouteCounters>,
     own: Option<iceoryx2::identifiers::UniquePublisherId>,
-) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
-    fn go<T: Message>(
-        topic: &str,
-        iox: &IoxContext,
-        zenoh: &ZenohContext,
-        stop: Arc<AtomicBool>,
-        counters: Arc<RouteCounters>,
-        own: Option<iceoryx2::identifiers::UniquePublisherId>,
-    ) -> Result<JoinHandle<Result<(), BusError>>, BusError> {
-        let subscriber = iox.subscriber::<T>(topic)?;
-        let publisher = zenoh.publisher(topic, true)?;
+}
+
+impl TopicVisitor for ToZenoh<'_> {
+    type Output = Result<JoinHandle<Result<(), BusError>>, BusError>;
+
+    fn visit<T: Message>(self, topic: Topic<T>) -> Self::Output {
+        let ToZenoh {
+            iox,
+            zenoh,
+            stop,
+            counters,
+            own,
+        } = self;
+        let subscriber = iox.subscriber::<T>(topic.name())?;
+        let publisher = zenoh.publisher(topic.name(), true)?;
         Ok(std::thread::spawn(move || {
             while !stop.load(Ordering::Relaxed) {
                 if let Some((m, origin)) = subscriber.recv_timeout(POLL)? {
@@ -256,5 +249,4 @@ fn spawn_to_zenoh(
             Ok(())
         }))
     }
-    by_topic!(topic, go, iox, zenoh, stop, counters, own)
 }

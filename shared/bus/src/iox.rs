@@ -7,7 +7,7 @@
 
 use crate::VehicleId;
 use crate::error::BusError;
-use crate::topics::data_key;
+use crate::topics::TopicName;
 use hexa_msgs::Message;
 use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::node::NodeView;
@@ -88,14 +88,13 @@ impl IoxContext {
         })
     }
 
-    fn service_name(&self, topic: &str) -> Result<ServiceName, BusError> {
-        ServiceName::new(&data_key(&self.vehicle, topic))
-            .map_err(|e| BusError::iox("service name", e))
+    fn service_name(&self, topic: TopicName) -> Result<ServiceName, BusError> {
+        ServiceName::new(&topic.key(&self.vehicle)).map_err(|e| BusError::iox("service name", e))
     }
 
     fn pubsub<T: Message>(
         &self,
-        topic: &str,
+        topic: TopicName,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, BusError>
     {
         let name = self.service_name(topic)?;
@@ -131,7 +130,7 @@ impl IoxContext {
 
     fn event(
         &self,
-        topic: &str,
+        topic: TopicName,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, BusError> {
         let name = self.service_name(topic)?;
         self.node
@@ -144,7 +143,10 @@ impl IoxContext {
             .map_err(|e| BusError::iox("opening the topic's event service", e))
     }
 
-    pub(crate) fn publisher<T: Message>(&self, topic: &str) -> Result<IoxPublisher<T>, BusError> {
+    pub(crate) fn publisher<T: Message>(
+        &self,
+        topic: TopicName,
+    ) -> Result<IoxPublisher<T>, BusError> {
         let publisher = self
             .pubsub::<T>(topic)?
             .publisher_builder()
@@ -163,7 +165,10 @@ impl IoxContext {
         })
     }
 
-    pub(crate) fn subscriber<T: Message>(&self, topic: &str) -> Result<IoxSubscriber<T>, BusError> {
+    pub(crate) fn subscriber<T: Message>(
+        &self,
+        topic: TopicName,
+    ) -> Result<IoxSubscriber<T>, BusError> {
         let subscriber = self
             .pubsub::<T>(topic)?
             .subscriber_builder()

@@ -4,7 +4,7 @@
 
 use crate::VehicleId;
 use crate::error::BusError;
-use crate::topics::{data_key, liveliness_key, liveliness_pattern, node_of_liveliness_key};
+use crate::topics::{TopicName, liveliness_key, liveliness_pattern, node_of_liveliness_key};
 use hexa_msgs::{DecodeError, Message, decode, encode};
 use std::time::Duration;
 use zenoh::Wait;
@@ -35,12 +35,12 @@ impl ZenohContext {
 
     pub(crate) fn publisher(
         &self,
-        topic: &str,
+        topic: TopicName,
         remote_only: bool,
     ) -> Result<ZenohPublisher, BusError> {
         let mut builder = self
             .session
-            .declare_publisher(data_key(&self.vehicle, topic))
+            .declare_publisher(topic.key(&self.vehicle))
             .congestion_control(CongestionControl::Block)
             .priority(Priority::RealTime)
             .express(true);
@@ -55,12 +55,12 @@ impl ZenohContext {
 
     pub(crate) fn subscriber(
         &self,
-        topic: &str,
+        topic: TopicName,
         remote_only: bool,
     ) -> Result<ZenohSubscriber, BusError> {
         let mut builder = self
             .session
-            .declare_subscriber(data_key(&self.vehicle, topic))
+            .declare_subscriber(topic.key(&self.vehicle))
             .with(zenoh::handlers::FifoChannel::new(QUEUE));
         if remote_only {
             builder = builder.allowed_origin(Locality::Remote);

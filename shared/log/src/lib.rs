@@ -1,4 +1,5 @@
-//! The log: an MCAP file with one channel per topic (`/hexa/<vehicle>/<topic>`), each message
+//! The log: an MCAP file with one channel per topic (`/hexa/<vehicle>/<topic>`, as
+//! [`hexa_msgs::TopicName::channel`] spells it), each message
 //! JSON-encoded with a JSON schema, so Foxglove and the `mcap` CLI open it as it is.
 //!
 //! Contract: [`Recorder`] finishes a chunk and flushes it to the file at least every
@@ -13,7 +14,7 @@ mod schema;
 mod write;
 
 pub use read::{Log, LogError, read_log, read_run_logs};
-pub use write::{Recorder, RecorderError};
+pub use write::{Channel, Recorder, RecorderError};
 
 /// The metadata record holding the scenario a run flew: keys [`SCENARIO_PATH_KEY`] (the file
 /// it was loaded from) and [`SCENARIO_TOML_KEY`] (its text).
@@ -22,8 +23,3 @@ pub const SCENARIO_METADATA: &str = "hexa.scenario";
 pub const SCENARIO_PATH_KEY: &str = "path";
 /// The scenario file's TOML text in [`SCENARIO_METADATA`].
 pub const SCENARIO_TOML_KEY: &str = "toml";
-
-/// The MCAP topic of a hexa topic.
-pub fn channel_topic(vehicle: &str, topic: &str) -> String {
-    format!("/hexa/{vehicle}/{topic}")
-}

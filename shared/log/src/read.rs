@@ -1,6 +1,8 @@
 //! Reading the log back into typed messages.
 
-use hexa_msgs::{ControllerTelemetry, Health, ObstacleSet, VehicleState, VelocityCommand};
+use hexa_msgs::{
+    ControllerTelemetry, Health, ObstacleSet, TopicName, VehicleState, VelocityCommand,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -97,15 +99,14 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
         };
         let topic = msg.channel.topic.clone();
         *log.counts.entry(topic.clone()).or_insert(0) += 1;
-        let last = topic.rsplit('/').next().unwrap_or_default();
-        let ok = match last {
-            "state" => push(&mut log.state, &msg.data),
-            "true_state" => push(&mut log.true_state, &msg.data),
-            "command" => push(&mut log.command, &msg.data),
-            "obstacles" => push(&mut log.obstacles, &msg.data),
-            "telemetry" => push(&mut log.telemetry, &msg.data),
-            "health" => push(&mut log.health, &msg.data),
-            _ => true,
+        let ok = match TopicName::of_channel(&topic) {
+            Some(TopicName::State) => push(&mut log.state, &msg.data),
+            Some(TopicName::TrueState) => push(&mut log.true_state, &msg.data),
+            Some(TopicName::Command) => push(&mut log.command, &msg.data),
+            Some(TopicName::Obstacles) => push(&mut log.obstacles, &msg.data),
+            Some(TopicName::Telemetry) => push(&mut log.telemetry, &msg.data),
+            Some(TopicName::Health) => push(&mut log.health, &msg.data),
+            None => true,
         };
         log.unreadable += u64::from(!ok);
     }

@@ -1,7 +1,7 @@
 //! Writing the log.
 
 use crate::schema;
-use hexa_msgs::Message;
+use hexa_msgs::{Message, Topic, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::BufWriter;
@@ -27,6 +27,33 @@ pub enum RecorderError {
         /// The writer's message.
         message: String,
     },
+}
+
+/// A log channel: a vehicle's topic, typed by its message.
+#[derive(Debug, Clone)]
+pub struct Channel<T> {
+    topic: Topic<T>,
+    name: String,
+}
+
+impl<T: Message> Channel<T> {
+    /// The channel of `vehicle`'s `topic` (`/hexa/<vehicle>/<topic>`).
+    pub fn new(vehicle: &VehicleId, topic: Topic<T>) -> Self {
+        Self {
+            topic,
+            name: topic.name().channel(vehicle),
+        }
+    }
+
+    /// The MCAP topic.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The hexa topic.
+    pub fn topic(&self) -> Topic<T> {
+        self.topic
+    }
 }
 
 /// An MCAP recorder.
@@ -77,18 +104,19 @@ impl Recorder {
         }
     }
 
-    /// Records `msg` on `topic` (an MCAP topic such as `/hexa/hexa1/state`), logged at
-    /// `log_time_ns` (the recorder's clock) and published at the message's own stamp.
+    /// Records `msg` on `channel`, logged at `log_time_ns` (the recorder's clock) and
+    /// published at the message's own stamp.
     pub fn record<T: Message>(
         &mut self,
-        topic: &str,
+        channel: &Channel<T>,
         msg: &T,
         log_time_ns: u64,
     ) -> Result<(), RecorderError> {
+        let (topic, topic_name) = (channel.name.as_str(), channel.topic.name());
         let channel = match self.channels.get(topic) {
             Some(&c) => c,
             None => {
-                let (name, schema) = schema::for_message(T::NAME);
+                let (name, schema) = schema::for_topic(topic_name);
                 let schema_id = self
                     .writer
                     .add_schema(&name, "jsonschema", schema.to_string().as_bytes())

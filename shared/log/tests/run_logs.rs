@@ -1,8 +1,8 @@
 //! A run's log split over a killed logger's file and its restart's (`log.mcap`, `log-1.mcap`)
 //! reads back as one log in time order, with the scenario metadata of the first.
 
-use hexa_log::{Recorder, read_log, read_run_logs};
-use hexa_msgs::{StateSource, VehicleState};
+use hexa_log::{Channel, Recorder, read_log, read_run_logs};
+use hexa_msgs::{StateSource, VehicleId, VehicleState, topic};
 use std::path::Path;
 use std::time::Duration;
 
@@ -12,10 +12,10 @@ fn write(path: &Path, times: &[f64], scenario: bool) {
         rec.record_scenario(Path::new("s.toml"), "name = \"x\"")
             .expect("metadata");
     }
+    let channel = Channel::new(&VehicleId::default(), topic::TRUE_STATE);
     for (i, &t) in times.iter().enumerate() {
         let s = VehicleState::new(t, i as u64, [t; 8], StateSource::True);
-        rec.record("/hexa/hexa1/true_state", &s, (t * 1e9) as u64)
-            .expect("record");
+        rec.record(&channel, &s, (t * 1e9) as u64).expect("record");
     }
     rec.finish().expect("finish");
 }

@@ -8,6 +8,9 @@
 //! is the one decoder: it rejects another schema version, another message's tag, malformed
 //! bytes, trailing bytes and out-of-domain codes or counts, so a bad sample is counted and
 //! dropped by the caller, never a panic.
+//!
+//! [`TopicName`] names every topic once ([`topic`] builds every key from it and a
+//! [`VehicleId`]); [`Topic<T>`] pairs a name with its message type.
 
 #![warn(missing_docs)]
 
@@ -16,6 +19,7 @@ mod health;
 mod obstacles;
 mod state;
 mod telemetry;
+pub mod topic;
 mod wire;
 
 pub use command::{CommandMode, VelocityCommand};
@@ -23,6 +27,7 @@ pub use health::{Health, HealthState, ServiceKind};
 pub use obstacles::{OBSTACLE_CAPACITY, Obstacle, ObstacleSet};
 pub use state::{StateSource, VehicleState};
 pub use telemetry::{ControllerTelemetry, SolveOutcome};
+pub use topic::{InvalidName, Topic, TopicName, TopicVisitor, VehicleId};
 pub use wire::{DecodeError, Message, SCHEMA_VERSION, decode, encode};
 
 /// A `u32` code that names no variant.

@@ -1,111 +1,110 @@
-//! A log as CSV: one file per topic, columns documented in [`TOPIC_COLUMNS`] (and in the
-//! `COLUMNS.md` written beside the files).
+//! A log as CSV: one file per topic of [`TopicName::ALL`], columns documented by
+//! [`columns`] (and in the `COLUMNS.md` written beside the files).
 
 use crate::ReportError;
 use hexa_log::Log;
-use hexa_msgs::{CommandMode, HealthState, ServiceKind, SolveOutcome, StateSource};
+use hexa_msgs::{
+    CommandMode, HealthState, ServiceKind, SolveOutcome, StateSource, TopicName, VehicleState,
+};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Per topic: the file name and its columns with their meaning.
-pub const TOPIC_COLUMNS: [(&str, &[(&str, &str)]); 6] = [
-    ("state", STATE_COLUMNS),
-    ("true_state", STATE_COLUMNS),
+/// A topic's CSV columns with their meaning (the file is `<topic>.csv`).
+pub fn columns(topic: TopicName) -> &'static [(&'static str, &'static str)] {
+    match topic {
+        TopicName::State | TopicName::TrueState => STATE_COLUMNS,
+        TopicName::Command => COMMAND_COLUMNS,
+        TopicName::Obstacles => OBSTACLE_COLUMNS,
+        TopicName::Telemetry => TELEMETRY_COLUMNS,
+        TopicName::Health => HEALTH_COLUMNS,
+    }
+}
+
+const COMMAND_COLUMNS: &[(&str, &str)] = &[
     (
-        "command",
-        &[
-            (
-                "stamp_s",
-                "simulated time of the state this command answers [s]",
-            ),
-            ("wall_ns", "publication wall time [ns since the epoch]"),
-            ("seq", "command sequence number"),
-            ("state_seq", "sequence number of the state it answers"),
-            ("u_l", "forward velocity command [m/s]"),
-            ("u_m", "lateral velocity command [m/s]"),
-            ("u_n", "vertical velocity command [m/s]"),
-            ("u_omega", "yaw-rate command [rad/s]"),
-            ("mode", "Tracking | Fallback | Hover"),
-        ],
+        "stamp_s",
+        "simulated time of the state this command answers [s]",
+    ),
+    ("wall_ns", "publication wall time [ns since the epoch]"),
+    ("seq", "command sequence number"),
+    ("state_seq", "sequence number of the state it answers"),
+    ("u_l", "forward velocity command [m/s]"),
+    ("u_m", "lateral velocity command [m/s]"),
+    ("u_n", "vertical velocity command [m/s]"),
+    ("u_omega", "yaw-rate command [rad/s]"),
+    ("mode", "Tracking | Fallback | Hover"),
+];
+
+const OBSTACLE_COLUMNS: &[(&str, &str)] = &[
+    ("stamp_s", "simulated time of the measurement [s]"),
+    ("wall_ns", "publication wall time [ns since the epoch]"),
+    ("seq", "message sequence number"),
+    ("id", "obstacle id (one row per obstacle per message)"),
+    ("x", "centre x [m]"),
+    ("y", "centre y [m]"),
+    ("z", "centre z [m]"),
+    ("vx", "velocity x [m/s]"),
+    ("vy", "velocity y [m/s]"),
+    ("vz", "velocity z [m/s]"),
+    ("radius", "radius [m]"),
+];
+
+const TELEMETRY_COLUMNS: &[(&str, &str)] = &[
+    ("stamp_s", "simulated time of the state [s]"),
+    ("wall_ns", "publication wall time [ns since the epoch]"),
+    ("seq", "telemetry sequence number"),
+    ("state_seq", "sequence number of the state"),
+    ("solve_ms", "whole NMPC tick wall time [ms]"),
+    ("cost", "objective of the plan"),
+    ("max_slack", "largest obstacle slack [m]"),
+    (
+        "constraint_violation",
+        "largest clearance shortfall of the plan [m]",
     ),
     (
-        "obstacles",
-        &[
-            ("stamp_s", "simulated time of the measurement [s]"),
-            ("wall_ns", "publication wall time [ns since the epoch]"),
-            ("seq", "message sequence number"),
-            ("id", "obstacle id (one row per obstacle per message)"),
-            ("x", "centre x [m]"),
-            ("y", "centre y [m]"),
-            ("z", "centre z [m]"),
-            ("vx", "velocity x [m/s]"),
-            ("vy", "velocity y [m/s]"),
-            ("vz", "velocity z [m/s]"),
-            ("radius", "radius [m]"),
-        ],
+        "min_predicted_clearance",
+        "smallest predicted clearance [m] (1e9 without obstacles)",
     ),
+    ("primal_residual", "nonlinear constraint residual"),
+    ("dual_residual", "Lagrangian-gradient residual"),
+    ("obstacle_age_s", "age of the obstacle data used [s]"),
     (
-        "telemetry",
-        &[
-            ("stamp_s", "simulated time of the state [s]"),
-            ("wall_ns", "publication wall time [ns since the epoch]"),
-            ("seq", "telemetry sequence number"),
-            ("state_seq", "sequence number of the state"),
-            ("solve_ms", "whole NMPC tick wall time [ms]"),
-            ("cost", "objective of the plan"),
-            ("max_slack", "largest obstacle slack [m]"),
-            (
-                "constraint_violation",
-                "largest clearance shortfall of the plan [m]",
-            ),
-            (
-                "min_predicted_clearance",
-                "smallest predicted clearance [m] (1e9 without obstacles)",
-            ),
-            ("primal_residual", "nonlinear constraint residual"),
-            ("dual_residual", "Lagrangian-gradient residual"),
-            ("obstacle_age_s", "age of the obstacle data used [s]"),
-            (
-                "outcome",
-                "Converged | IterationLimit | TimeLimit | SolverFailure | StateRefused",
-            ),
-            ("mode", "Tracking | Fallback | Hover (the command sent)"),
-            ("sqp_iterations", "SQP iterations"),
-            ("qp_iterations", "interior-point iterations"),
-            ("qp_failures", "QPs that failed"),
-            ("obstacles_considered", "obstacles in the QP's slots"),
-            ("degraded", "1 when running degraded (stale obstacles)"),
-        ],
+        "outcome",
+        "Converged | IterationLimit | TimeLimit | SolverFailure | StateRefused",
     ),
+    ("mode", "Tracking | Fallback | Hover (the command sent)"),
+    ("sqp_iterations", "SQP iterations"),
+    ("qp_iterations", "interior-point iterations"),
+    ("qp_failures", "QPs that failed"),
+    ("obstacles_considered", "obstacles in the QP's slots"),
+    ("degraded", "1 when running degraded (stale obstacles)"),
+];
+
+const HEALTH_COLUMNS: &[(&str, &str)] = &[
+    ("stamp_s", "simulated time [s]"),
+    ("wall_ns", "publication wall time [ns since the epoch]"),
+    ("seq", "heartbeat sequence number"),
     (
-        "health",
-        &[
-            ("stamp_s", "simulated time [s]"),
-            ("wall_ns", "publication wall time [ns since the epoch]"),
-            ("seq", "heartbeat sequence number"),
-            (
-                "service",
-                "PlantSim | ObstacleGen | Controller | Logger | Bridge | ...",
-            ),
-            ("state", "Ok | Degraded | Failsafe | ..."),
-            ("pid", "process id"),
-            ("received", "messages received on all subscriptions"),
-            ("malformed", "messages dropped as malformed"),
-            ("gaps", "messages missing by sequence gaps"),
-            ("published", "messages published"),
-            (
-                "loop_latency_samples",
-                "plant only: commands whose control-loop latency (state published -> command received) was measured so far; 0 elsewhere",
-            ),
-            ("loop_latency_p50_ms", "plant only: its median so far [ms]"),
-            (
-                "loop_latency_p99_ms",
-                "plant only: its 99th percentile so far [ms]",
-            ),
-            ("loop_latency_max_ms", "plant only: its largest so far [ms]"),
-            ("loop_latency_mean_ms", "plant only: its mean so far [ms]"),
-        ],
+        "service",
+        "PlantSim | ObstacleGen | Controller | Logger | Bridge | ...",
     ),
+    ("state", "Ok | Degraded | Failsafe | ..."),
+    ("pid", "process id"),
+    ("received", "messages received on all subscriptions"),
+    ("malformed", "messages dropped as malformed"),
+    ("gaps", "messages missing by sequence gaps"),
+    ("published", "messages published"),
+    (
+        "loop_latency_samples",
+        "plant only: commands whose control-loop latency (state published -> command received) was measured so far; 0 elsewhere",
+    ),
+    ("loop_latency_p50_ms", "plant only: its median so far [ms]"),
+    (
+        "loop_latency_p99_ms",
+        "plant only: its 99th percentile so far [ms]",
+    ),
+    ("loop_latency_max_ms", "plant only: its largest so far [ms]"),
+    ("loop_latency_mean_ms", "plant only: its mean so far [ms]"),
 ];
 
 const STATE_COLUMNS: &[(&str, &str)] = &[
@@ -138,38 +137,67 @@ fn row(b: &mut String, cells: &[&dyn std::fmt::Display]) {
     b.push('\n');
 }
 
-fn header(topic: &str) -> String {
-    let cols = TOPIC_COLUMNS
+fn header(topic: TopicName) -> String {
+    let mut h = columns(topic)
         .iter()
-        .find(|(t, _)| *t == topic)
-        .map_or(&[][..], |(_, c)| *c);
-    let mut h = cols.iter().map(|(c, _)| *c).collect::<Vec<_>>().join(",");
+        .map(|(c, _)| *c)
+        .collect::<Vec<_>>()
+        .join(",");
     h.push('\n');
     h
 }
 
-/// Writes `log` as `dir/<topic>.csv` (every topic in [`TOPIC_COLUMNS`], header row first) and
-/// `dir/COLUMNS.md`; returns the files. Floats are written so they read back exactly.
+/// Writes `log` as `dir/<topic>.csv` (every topic of [`TopicName::ALL`], header row first)
+/// and `dir/COLUMNS.md`; returns the files. Floats are written so they read back exactly.
 pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
     std::fs::create_dir_all(dir).map_err(ReportError::write(dir))?;
     let mut files = Vec::new();
-    let mut emit = |topic: &str, body: String| -> Result<(), ReportError> {
+    for topic in TopicName::ALL {
         let path = dir.join(format!("{topic}.csv"));
-        std::fs::write(&path, header(topic) + &body).map_err(ReportError::write(&path))?;
+        std::fs::write(&path, header(topic) + &rows(log, topic))
+            .map_err(ReportError::write(&path))?;
         files.push(path);
-        Ok(())
-    };
-    for (topic, states) in [("state", &log.state), ("true_state", &log.true_state)] {
-        let mut b = String::new();
-        for s in states {
-            let _ = write!(b, "{},{},{}", s.stamp_s, s.wall_ns, s.seq);
-            for v in s.x {
-                let _ = write!(b, ",{v}");
-            }
-            let _ = writeln!(b, ",{}", name::<StateSource, _>(s.source()));
-        }
-        emit(topic, b)?;
     }
+    let mut doc = String::from(
+        "# Columns of the exported CSV files\n\nOne file per topic; the first row names the columns.\n",
+    );
+    for topic in TopicName::ALL {
+        let _ = writeln!(doc, "\n## {topic}.csv\n\n| column | meaning |\n|---|---|");
+        for (c, m) in columns(topic) {
+            let _ = writeln!(doc, "| `{c}` | {m} |");
+        }
+    }
+    let path = dir.join("COLUMNS.md");
+    std::fs::write(&path, doc).map_err(ReportError::write(&path))?;
+    files.push(path);
+    Ok(files)
+}
+
+/// A topic's messages in `log` as CSV rows, in the order of [`columns`].
+fn rows(log: &Log, topic: TopicName) -> String {
+    match topic {
+        TopicName::State => state_rows(&log.state),
+        TopicName::TrueState => state_rows(&log.true_state),
+        TopicName::Command => command_rows(log),
+        TopicName::Obstacles => obstacle_rows(log),
+        TopicName::Telemetry => telemetry_rows(log),
+        TopicName::Health => health_rows(log),
+    }
+}
+
+fn state_rows(states: &[VehicleState]) -> String {
+    let mut b = String::new();
+    for s in states {
+        let _ = write!(b, "{},{},{}", s.stamp_s, s.wall_ns, s.seq);
+        for v in s.x {
+            let _ = write!(b, ",{v}");
+        }
+        let _ = writeln!(b, ",{}", name::<StateSource, _>(s.source()));
+    }
+    b
+}
+
+fn command_rows(log: &Log) -> String {
     let mut b = String::new();
     for c in &log.command {
         let _ = write!(b, "{},{},{},{}", c.stamp_s, c.wall_ns, c.seq, c.state_seq);
@@ -178,7 +206,10 @@ pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
         }
         let _ = writeln!(b, ",{}", name(CommandMode::from_code(c.mode)));
     }
-    emit("command", b)?;
+    b
+}
+
+fn obstacle_rows(log: &Log) -> String {
     let mut b = String::new();
     for set in &log.obstacles {
         for o in set.as_slice() {
@@ -191,7 +222,10 @@ pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
             );
         }
     }
-    emit("obstacles", b)?;
+    b
+}
+
+fn telemetry_rows(log: &Log) -> String {
     let mut b = String::new();
     for t in &log.telemetry {
         row(
@@ -219,7 +253,10 @@ pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
             ],
         );
     }
-    emit("telemetry", b)?;
+    b
+}
+
+fn health_rows(log: &Log) -> String {
     let mut b = String::new();
     for h in &log.health {
         row(
@@ -243,18 +280,5 @@ pub fn export_csv(log: &Log, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
             ],
         );
     }
-    emit("health", b)?;
-    let mut doc = String::from(
-        "# Columns of the exported CSV files\n\nOne file per topic; the first row names the columns.\n",
-    );
-    for (topic, cols) in TOPIC_COLUMNS {
-        let _ = writeln!(doc, "\n## {topic}.csv\n\n| column | meaning |\n|---|---|");
-        for (c, m) in cols {
-            let _ = writeln!(doc, "| `{c}` | {m} |");
-        }
-    }
-    let path = dir.join("COLUMNS.md");
-    std::fs::write(&path, doc).map_err(ReportError::write(&path))?;
-    files.push(path);
-    Ok(files)
+    b
 }

@@ -30,7 +30,7 @@ mod render;
 mod run;
 
 pub use error::ReportError;
-pub use export::{TOPIC_COLUMNS, export_csv};
+pub use export::{columns, export_csv};
 pub use fig_sysid::{ModelSeries, ValidationPlot, write_validation_figure};
 pub use hexa_sim::Metrics;
 pub use markdown::{write_compare, write_report};
