@@ -56,11 +56,14 @@ fn docker_ready() -> bool {
         .stderr(Stdio::null())
         .status()
         .is_ok_and(|s| s.success());
-    assert!(
-        ok,
-        "docker is not available (`docker info` failed): the deployment tests need a Docker \
-         engine with compose; set HEXA_SKIP_DOCKER=1 to skip them on a machine without one"
-    );
+    if !ok {
+        // One line, not a backtrace: what is wrong and how to fix it.
+        eprintln!(
+            "deploy tests: no Docker engine answers `docker info`: start it (`sudo service docker \
+             start` or `sudo systemctl start docker`), or set HEXA_SKIP_DOCKER=1 to skip them"
+        );
+        std::panic::resume_unwind(Box::new("no Docker engine"));
+    }
     IMAGE_BUILT.get_or_init(build_image);
     true
 }

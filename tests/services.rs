@@ -124,12 +124,9 @@ with open(sys.argv[1], "rb") as f:
         counts[channel.topic] += 1
 print(json.dumps(counts))
 "#;
-    let py = Command::new("python3")
-        .arg("-c")
-        .arg(script)
-        .arg(out.join("log.mcap"))
-        .output()
-        .expect("python3 runs (pip install mcap: .ci/run does)");
+    let py = hexa_tests::python::PythonEnv::for_tests()
+        .run_script(script, &[out.join("log.mcap").as_os_str()])
+        .expect("python3 runs");
     assert!(
         py.status.success(),
         "mcap reader: {}",

@@ -7,6 +7,7 @@
 #![warn(missing_docs)]
 
 pub mod observe;
+pub mod python;
 pub mod stack;
 
 pub use hexa::procs::{Proc, free_port};
