@@ -18,10 +18,10 @@
 #![warn(missing_docs)]
 
 use hexa_bus::{Bus, topics};
+use hexa_convert::{self as convert, TickMeta};
 use hexa_model::{Input, State};
 use hexa_msgs::{HealthState, ObstacleSet, ServiceKind};
 use hexa_nmpc::{Deadline, ObstacleEstimate};
-use hexa_service::convert::{self, TickMeta};
 use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag};
 use hexa_sim::ControllerRunner;
 use std::time::{Duration, Instant};

@@ -7,10 +7,10 @@
 
 use anyhow::Context;
 use hexa_bus::topics;
+use hexa_convert as convert;
 use hexa_log::{Channel, Recorder};
 use hexa_msgs::{ObstacleSet, StateSource, VehicleState};
 use hexa_scenario::Scenario;
-use hexa_service::convert;
 use hexa_sim::SimResult;
 use std::path::Path;
 use std::time::Duration;

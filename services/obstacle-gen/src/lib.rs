@@ -74,7 +74,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             buf.clear();
             buf.extend(
                 list.iter()
-                    .map(|o| hexa_service::convert::obstacle(&o.estimate_at(state.stamp_s))),
+                    .map(|o| hexa_convert::obstacle(&o.estimate_at(state.stamp_s))),
             );
             let set = ObstacleSet::from_slice(state.stamp_s, seq, &buf)?;
             publisher.publish(&set)?;

@@ -28,7 +28,7 @@ pub fn metrics_from_log(spec: &ScenarioFile, log: &Log) -> Metrics {
         );
     }
     for t in &log.telemetry {
-        match hexa_service::convert::from_telemetry(t) {
+        match hexa_convert::from_telemetry(t) {
             Some(tel) => acc.add_tick(&tel),
             None => acc.add_rejected_state(),
         }

@@ -1,5 +1,16 @@
 //! Messages ⇄ numerics, in one place: obstacle sets to the NMPC's estimates, the NMPC's
 //! outcome to telemetry and command messages, and back (for metrics from logs).
+//!
+//! The one crate where the two pillars meet: it depends on the message types and the NMPC and
+//! on nothing that does I/O, so the services, `hexa sim`'s log writer and the reports convert
+//! the same way without pulling in a transport.
+//!
+//! Contract: [`from_telemetry`] inverts [`telemetry`] on every figure a message carries
+//! (a predicted clearance beyond 1e9 m, "no obstacle", is carried as 1e9; `min_step` and
+//! `obstacles_rejected`, which a message has no room for, come back as 1 and 0), and a
+//! refused state ([`refused_telemetry`]) reads back as `None`.
+
+#![warn(missing_docs)]
 
 use hexa_msgs::{
     CommandMode, ControllerTelemetry, Obstacle, ObstacleSet, SolveOutcome, VelocityCommand,
@@ -155,5 +166,110 @@ pub fn command(
         u,
         mode: mode.code(),
         reserved: 0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn meta() -> TickMeta {
+        TickMeta {
+            stamp_s: 12.3,
+            seq: 7,
+            state_seq: 9,
+            obstacle_age_s: 0.05,
+            degraded: true,
+        }
+    }
+
+    #[test]
+    fn telemetry_reads_back_as_it_was_sent() {
+        let outcomes = [
+            TickOutcome::Converged,
+            TickOutcome::IterationLimit,
+            TickOutcome::TimeLimit,
+            TickOutcome::SolverFailure,
+        ];
+        let modes = [
+            hexa_nmpc::CommandMode::Tracking,
+            hexa_nmpc::CommandMode::Fallback,
+            hexa_nmpc::CommandMode::Hover,
+        ];
+        for (i, (&outcome, &mode)) in outcomes.iter().zip(modes.iter().cycle()).enumerate() {
+            let sent = Telemetry {
+                outcome,
+                mode,
+                solve_time_s: 1e-3 * i as f64,
+                sqp_iterations: 2,
+                qp_iterations: 11 + i as u32,
+                qp_failures: i as u32,
+                cost: 3.5,
+                max_slack: 0.01,
+                constraint_violation: 1e-7,
+                min_predicted_clearance: if i == 0 { f64::INFINITY } else { 0.42 },
+                primal_residual: 1e-9,
+                dual_residual: 2e-9,
+                min_step: 1.0,
+                obstacles_considered: 3,
+                obstacles_rejected: 0,
+            };
+            let message = telemetry(&sent, &meta());
+            assert_eq!(
+                (message.seq, message.state_seq, message.degraded),
+                (7, 9, 1)
+            );
+            let back = from_telemetry(&message).expect("a solved tick");
+            let expected = Telemetry {
+                min_predicted_clearance: sent.min_predicted_clearance.min(1e9),
+                ..sent
+            };
+            assert_eq!(back, expected);
+        }
+    }
+
+    #[test]
+    fn a_refused_state_reads_back_as_none() {
+        let m = refused_telemetry(&meta());
+        assert_eq!(m.outcome, SolveOutcome::StateRefused.code());
+        assert_eq!(m.mode, CommandMode::Hover.code());
+        assert_eq!(from_telemetry(&m), None);
+    }
+
+    #[test]
+    fn obstacles_keep_their_fields_and_grow_by_the_margin() {
+        let o = Obstacle {
+            id: 4,
+            reserved: 0,
+            position: [1.0, 2.0, 3.0],
+            velocity: [0.1, 0.0, -0.1],
+            radius: 0.3,
+        };
+        let set = ObstacleSet::from_slice(5.0, 1, &[o]).expect("one obstacle fits");
+        let mut out = Vec::new();
+        estimates(&set, 0.2, &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!(
+            (out[0].id, out[0].position, out[0].velocity),
+            (4, o.position, o.velocity)
+        );
+        assert!((out[0].radius - 0.5).abs() < 1e-15);
+        assert_eq!(out[0].stamp_s, Some(5.0));
+        let back = obstacle(&ObstacleEstimate {
+            radius: 0.3,
+            ..out[0]
+        });
+        assert_eq!(back, o);
+    }
+
+    #[test]
+    fn modes_map_both_ways() {
+        for m in [
+            CommandMode::Tracking,
+            CommandMode::Fallback,
+            CommandMode::Hover,
+        ] {
+            assert_eq!(mode(nmpc_mode(m)), m);
+        }
     }
 }
