@@ -94,12 +94,10 @@ impl PythonEnv {
             });
         }
         let marker = staging.join(".complete");
-        std::fs::write(&marker, requirements.join("\n")).map_err(|source| {
-            PythonEnvError::Io {
-                what: "writing",
-                path: marker,
-                source,
-            }
+        std::fs::write(&marker, requirements.join("\n")).map_err(|source| PythonEnvError::Io {
+            what: "writing",
+            path: marker,
+            source,
         })?;
         if std::fs::rename(&staging, &site).is_err() {
             // Another test process installed the same set first: use its folder.

@@ -13,7 +13,9 @@
 //!   split in equal substeps, with the exact Jacobians `∂x⁺/∂x`, `∂x⁺/∂u` of the discrete map
 //!   obtained by differentiating every RK4 stage (not by finite differences).
 //! * Model files ([`ModelFile`]): TOML, see `deploy/models/paper-dmd.toml`.
+//! * Angles: [`wrap_angle`] into `(−π, π]`, for every yaw difference.
 
+mod angle;
 mod dynamics;
 mod file;
 mod kinematics;
@@ -21,6 +23,7 @@ mod model;
 mod pattern;
 mod rk4;
 
+pub use angle::wrap_angle;
 pub use dynamics::{DmdcDynamics, Dynamics, EulerLagrangeDynamics};
 pub use file::{ModelError, ModelFile};
 pub use kinematics::Kinematics;

@@ -8,8 +8,7 @@
 //! than `gate_sigma` standard deviations off re-initialises the filter on it (a reset or a
 //! teleport is believed rather than averaged away).
 
-use crate::controller::wrap_angle;
-use hexa_model::{Disturbance, Input, Rk4, State, StateJacobian, VehicleModel};
+use hexa_model::{Disturbance, Input, Rk4, State, StateJacobian, VehicleModel, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 /// Standard deviations per state group.

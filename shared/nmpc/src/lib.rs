@@ -29,19 +29,24 @@
 
 mod clarabel_backend;
 mod controller;
+mod convergence;
 mod csc;
 pub mod estimator;
+mod evaluate;
+mod fallback;
+mod globalisation;
+mod iterate;
 pub mod obstacles;
 pub mod ocp_qp;
 mod outcome;
 mod plan;
+mod plan_in_force;
 mod riccati;
 mod settings;
+mod transcription;
 
 pub use clarabel_backend::ClarabelBackend;
-pub use controller::{
-    BuildError, Deadline, Nmpc, Pose, TickError, TickInput, TickResult, wrap_angle,
-};
+pub use controller::{BuildError, Deadline, Nmpc, Pose, TickError, TickInput, TickResult};
 pub use estimator::{EstimatorSettings, GroupStd, StateEstimator};
 pub use obstacles::ObstacleEstimate;
 pub use outcome::{CommandMode, Telemetry, TickOutcome};

@@ -160,6 +160,34 @@ impl OcpQpSolution {
             objective: 0.0,
         }
     }
+
+    /// True when every state and input is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x
+            .iter()
+            .flatten()
+            .chain(self.u.iter().flatten())
+            .all(|v| v.is_finite())
+    }
+
+    /// `max(‖λ‖∞, ‖μ‖∞)`: the largest multiplier of the dynamics and soft rows.
+    pub fn largest_multiplier(&self) -> f64 {
+        let dyn_max = self
+            .dyn_multiplier
+            .iter()
+            .fold(0.0_f64, |a, y| a.max(y.amax()));
+        let soft_max = self
+            .soft_multiplier
+            .iter()
+            .flatten()
+            .fold(0.0_f64, |a, &m| a.max(m.abs()));
+        dyn_max.max(soft_max)
+    }
+
+    /// The largest slack.
+    pub fn max_slack(&self) -> f64 {
+        self.slack.iter().flatten().fold(0.0, |a, &s| a.max(s))
+    }
 }
 
 /// What a successful QP solve reports.

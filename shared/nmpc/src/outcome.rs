@@ -65,6 +65,28 @@ pub struct Telemetry {
 }
 
 impl Telemetry {
+    /// The figures a tick starts from before its first QP: a solver failure in hover until an
+    /// iterate says otherwise, no cost or residuals yet (NaN), no clearance limit, full step.
+    pub fn before_solve() -> Self {
+        Self {
+            outcome: TickOutcome::SolverFailure,
+            mode: CommandMode::Hover,
+            solve_time_s: 0.0,
+            sqp_iterations: 0,
+            qp_iterations: 0,
+            qp_failures: 0,
+            cost: f64::NAN,
+            max_slack: 0.0,
+            constraint_violation: 0.0,
+            min_predicted_clearance: f64::INFINITY,
+            primal_residual: f64::NAN,
+            min_step: 1.0,
+            dual_residual: f64::NAN,
+            obstacles_considered: 0,
+            obstacles_rejected: 0,
+        }
+    }
+
     /// The figures of a tick that ran no solve (a refused state, an excitation signal):
     /// `outcome` and `mode` as given, zero time, iterations and residuals, no obstacles.
     pub fn without_solve(outcome: TickOutcome, mode: CommandMode) -> Self {

@@ -9,12 +9,7 @@ const MAX_POINTS: usize = 3000;
 
 /// `a − b` wrapped to (−π, π].
 fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(std::f64::consts::TAU);
-    if d > std::f64::consts::PI {
-        d - std::f64::consts::TAU
-    } else {
-        d
-    }
+    hexa_model::wrap_angle(a - b)
 }
 
 /// Position and yaw errors.

@@ -208,10 +208,7 @@ impl Excitation {
             self.center[2] - x[2],
         );
         let (sn, cs) = x[3].sin_cos();
-        let dpsi = {
-            let d = self.center[3] - x[3];
-            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-        };
+        let dpsi = hexa_model::wrap_angle(self.center[3] - x[3]);
         let hold = Vector4::new(
             kp * (cs * ex + sn * ey),
             kp * (-sn * ex + cs * ey),

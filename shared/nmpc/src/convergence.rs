@@ -1,0 +1,94 @@
+//! When an SQP tick has converged: the KKT conditions of the nonlinear problem at the new
+//! iterate, measured with the last QP's multipliers, so no confirming extra QP is needed.
+//!
+//! * primal: the largest dynamics defect and obstacle shortfall beyond the slack
+//!   ≤ `primal_tolerance`;
+//! * dual: the QP's stationarity holds with the Jacobians it was built from, so the
+//!   nonlinear problem's Lagrangian gradient at the new iterate is `‖(J_old − J_new)ᵀ y‖∞`,
+//!   tested against `dual_tolerance · max(1, ‖y‖∞)` (IPOPT's `s_d` scaling);
+//! * and the step was a full one (only then does the QP's stationarity carry over).
+
+use crate::obstacles::ObstacleConstraints;
+use crate::ocp_qp::{OcpQp, OcpQpSolution, SoftRow};
+use crate::settings::NmpcSettings;
+use hexa_model::{InputJacobian, State, StateJacobian};
+
+/// The Jacobians the last QP was built from, kept when the QP is re-linearised at the new
+/// iterate.
+pub(crate) struct PreviousJacobians {
+    a: Vec<StateJacobian>,
+    b: Vec<InputJacobian>,
+    soft: Vec<Vec<SoftRow>>,
+}
+
+impl PreviousJacobians {
+    /// Storage shaped like `qp`'s.
+    pub(crate) fn like(qp: &OcpQp) -> Self {
+        Self {
+            a: qp.a.clone(),
+            b: qp.b.clone(),
+            soft: qp.soft.clone(),
+        }
+    }
+
+    /// Keeps `qp`'s Jacobians (about to be overwritten by a new linearisation).
+    pub(crate) fn keep(&mut self, qp: &mut OcpQp) {
+        std::mem::swap(&mut self.a, &mut qp.a);
+        std::mem::swap(&mut self.b, &mut qp.b);
+        std::mem::swap(&mut self.soft, &mut qp.soft);
+    }
+
+    /// `‖(J_old − J_new)ᵀ y‖∞` with the new Jacobians in `qp` and the multipliers of `sol`;
+    /// `obstacles` are the soft rows in use.
+    pub(crate) fn dual_residual(
+        &self,
+        qp: &OcpQp,
+        sol: &OcpQpSolution,
+        obstacles: &ObstacleConstraints,
+    ) -> f64 {
+        let n = qp.a.len();
+        // Rows x_{k+1} − A x_k − B u_k = c have Jacobian blocks −A, −B; soft rows −gᵀx.
+        let soft_term = |k: usize| -> State {
+            let mut acc = State::zeros();
+            for j in 0..obstacles.len() {
+                let mu = sol.soft_multiplier[k - 1][j];
+                acc -= (qp.soft[k - 1][j].g - self.soft[k - 1][j].g) * mu;
+            }
+            acc
+        };
+        let mut worst: f64 = 0.0;
+        for k in 0..n {
+            let y = &sol.dyn_multiplier[k];
+            let mut gx = (self.a[k] - qp.a[k]).transpose() * y;
+            if k >= 1 {
+                gx += soft_term(k);
+            }
+            let gu = (self.b[k] - qp.b[k]).transpose() * y;
+            worst = worst.max(gx.amax()).max(gu.amax());
+        }
+        worst.max(soft_term(n).amax())
+    }
+}
+
+/// The KKT residuals of an iterate.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Residuals {
+    /// Constraint residual.
+    pub primal: f64,
+    /// Lagrangian-gradient residual.
+    pub dual: f64,
+}
+
+/// True when the iterate reached by a step of length `alpha` with these residuals solves the
+/// nonlinear problem to the settings' tolerances.
+pub(crate) fn converged(
+    alpha: f64,
+    r: Residuals,
+    sol: &OcpQpSolution,
+    settings: &NmpcSettings,
+) -> bool {
+    let dual_scale = sol.largest_multiplier().max(1.0);
+    alpha == 1.0
+        && r.primal <= settings.primal_tolerance
+        && r.dual <= settings.dual_tolerance * dual_scale
+}
