@@ -5,18 +5,19 @@
 
 use anyhow::Context;
 use clap::Parser;
-use hexa_bus::{Bridge, BridgeConfig, BusConfig, TransportArgs, topics::TopicName};
+use hexa_bus::{Bridge, BridgeConfig, TransportArgs, topics::TopicName};
+use hexa_service::StopFlag;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// hexa-bridge — forward topics between this host's iceoryx2 domain and Zenoh, both ways, without echo loops.
 #[derive(Debug, Parser)]
 #[command(name = "hexa-bridge", version, about)]
 pub struct Args {
-    /// Bridge configuration (TOML: vehicle, [iceoryx2], [zenoh], to_zenoh, from_zenoh); flags override it.
+    /// Bridge configuration (TOML: to_zenoh, from_zenoh, and a [bus] table as in every
+    /// service's file); flags override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Topic to forward from iceoryx2 to Zenoh (repeatable).
@@ -46,15 +47,7 @@ pub fn config(args: &Args) -> anyhow::Result<BridgeConfig> {
         }
         None => BridgeConfig::default(),
     };
-    let bus = args.transport.apply(BusConfig {
-        vehicle: cfg.vehicle.clone(),
-        iceoryx2: cfg.iceoryx2.clone(),
-        zenoh: cfg.zenoh.clone(),
-        ..BusConfig::default()
-    })?;
-    cfg.vehicle = bus.vehicle;
-    cfg.iceoryx2 = bus.iceoryx2;
-    cfg.zenoh = bus.zenoh;
+    cfg.bus = args.transport.apply(std::mem::take(&mut cfg.bus))?;
     cfg.to_zenoh.extend(args.to_zenoh.iter().cloned());
     cfg.from_zenoh.extend(args.from_zenoh.iter().cloned());
     if cfg.to_zenoh.is_empty() && cfg.from_zenoh.is_empty() {
@@ -69,14 +62,12 @@ pub fn config(args: &Args) -> anyhow::Result<BridgeConfig> {
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     hexa_bus::quiet_iceoryx_logs();
     let cfg = config(args)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
-    signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
+    let stop = StopFlag::install()?;
     let bridge = Bridge::start(&cfg, &args.node)?;
     if let Some(peer) = &args.wait_peer {
         let watch = bridge.watch_peers()?;
         loop {
-            if stop.load(Ordering::Relaxed) {
+            if stop.is_set() {
                 return Ok(ExitCode::SUCCESS);
             }
             if let Some(hexa_bus::PeerEvent::Joined(n)) = watch.next(Duration::from_millis(100))?
@@ -88,12 +79,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     println!(
         "ready: bridging vehicle {} domain {} (to zenoh: [{}], from zenoh: [{}])",
-        cfg.vehicle,
-        cfg.iceoryx2.domain,
+        cfg.bus.vehicle,
+        cfg.bus.iceoryx2.domain,
         names(&cfg.to_zenoh),
         names(&cfg.from_zenoh)
     );
-    while !stop.load(Ordering::Relaxed) && bridge.is_healthy() {
+    while !stop.is_set() && bridge.is_healthy() {
         std::thread::sleep(Duration::from_millis(50));
     }
     let healthy = bridge.is_healthy();
@@ -130,5 +121,32 @@ pub fn main() -> ExitCode {
             eprintln!("hexa-bridge: error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every bridge file shipped in `deploy/bridge/` parses and forwards something.
+    #[test]
+    fn the_shipped_bridge_files_parse() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/bridge");
+        let mut files = 0;
+        for entry in std::fs::read_dir(&dir).expect("deploy/bridge") {
+            let path = entry.expect("entry").path();
+            let args = Args {
+                config: Some(path.clone()),
+                to_zenoh: Vec::new(),
+                from_zenoh: Vec::new(),
+                node: "bridge".into(),
+                wait_peer: None,
+                transport: TransportArgs::default(),
+            };
+            let cfg = config(&args).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+            assert!(cfg.bus.zenoh.config_file.is_some(), "{}", path.display());
+            files += 1;
+        }
+        assert_eq!(files, 4);
     }
 }

@@ -274,9 +274,7 @@ fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
         ..Default::default()
     };
     let cfg = settings.zenoh_config()?;
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
-    signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())?;
+    let stop = hexa_service::StopFlag::install()?;
     let session = {
         use zenoh::Wait;
         zenoh::open(cfg)
@@ -285,7 +283,7 @@ fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
     };
     println!("ready: zenoh router {} on {:?}", session.zid(), a.listen);
     std::io::stdout().flush()?;
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+    while !stop.is_set() {
         std::thread::sleep(Duration::from_millis(50));
     }
     Ok(ExitCode::SUCCESS)

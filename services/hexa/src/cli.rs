@@ -1,7 +1,6 @@
 //! Argument parsing and dispatch.
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// hexa — NMPC for a hexacopter with collision avoidance (Recalde et al. 2022, as software).
@@ -18,7 +17,7 @@ pub struct Cli {
 pub enum Command {
     /// Fly a scenario in one process on a lockstep clock (deterministic for its seed) and
     /// print a summary.
-    Sim(SimArgs),
+    Sim(crate::sim_cmd::SimArgs),
     /// Fly a scenario with the four services as separate processes over iceoryx2, then print
     /// the same summary as `hexa sim` (the main command).
     Run(crate::run_cmd::RunArgs),
@@ -29,7 +28,7 @@ pub enum Command {
     /// Write a log as CSV, one file per topic, with documented columns.
     Export(crate::report_cmd::ExportArgs),
     /// Solve one optimal-control problem (JSON) to convergence and print plan, cost and status.
-    Solve(SolveArgs),
+    Solve(crate::solve_cmd::SolveArgs),
     /// Look at and exercise the transport (echo, burst, router, nodes).
     #[command(subcommand)]
     Bus(crate::bus_cmd::BusCommand),
@@ -48,49 +47,6 @@ pub enum Command {
     /// Identify the velocity dynamics (DMDc, Euler–Lagrange) from a log or CSV, validate on
     /// held-out data, and write model files.
     Sysid(crate::sysid_cmd::SysidArgs),
-}
-
-/// `hexa sim`.
-#[derive(Debug, clap::Args)]
-pub struct SimArgs {
-    /// Scenario file (TOML), e.g. deploy/scenarios/paper-sim.toml.
-    pub scenario: PathBuf,
-    /// Write the metrics as JSON to this file.
-    #[arg(long, value_name = "FILE")]
-    pub json: Option<PathBuf>,
-    /// Write the true trajectory (t, x, y, z, psi, mu_l, mu_m, mu_n, omega) as CSV.
-    #[arg(long, value_name = "FILE")]
-    pub trajectory_csv: Option<PathBuf>,
-    /// Write every control tick (time, command, outcome, solve time, iterations) as CSV.
-    #[arg(long, value_name = "FILE")]
-    pub ticks_csv: Option<PathBuf>,
-    /// Write the run's MCAP log (the logger service's topics and channels) to DIR/log.mcap,
-    /// and its report next to it.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// With --out: write the log only, no report.
-    #[arg(long)]
-    pub no_report: bool,
-    /// Override the scenario's seed.
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// No progress line on stderr.
-    #[arg(long, short)]
-    pub quiet: bool,
-}
-
-/// `hexa solve`.
-#[derive(Debug, clap::Args)]
-pub struct SolveArgs {
-    /// Problem file (JSON): see `hexa solve --help` and deploy/problems/example.json.
-    ///
-    /// Keys: `model` (path to a model TOML), `x0` [8], `last_command` [4], `time_s`,
-    /// `reference` (N poses [x, y, z, psi] for k = 1..N), `obstacles` ([{position, velocity,
-    /// radius}]), `settings` (NMPC settings, any subset).
-    pub problem: PathBuf,
-    /// SQP iteration limit for "to convergence".
-    #[arg(long, default_value_t = 100)]
-    pub max_iterations: usize,
 }
 
 /// Parses the process arguments and runs the subcommand; errors go to stderr with exit 1.

@@ -1,10 +1,39 @@
 //! `hexa sim`: the closed loop in one process.
 
-use crate::cli::SimArgs;
 use anyhow::Context;
 use hexa_scenario::Scenario;
 use std::io::Write;
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `hexa sim`.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Scenario file (TOML), e.g. deploy/scenarios/paper-sim.toml.
+    pub scenario: PathBuf,
+    /// Write the metrics as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write the true trajectory (t, x, y, z, psi, mu_l, mu_m, mu_n, omega) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub trajectory_csv: Option<PathBuf>,
+    /// Write every control tick (time, command, outcome, solve time, iterations) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub ticks_csv: Option<PathBuf>,
+    /// Write the run's MCAP log (the logger service's topics and channels) to DIR/log.mcap,
+    /// and its report next to it.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// With --out: write the log only, no report.
+    #[arg(long)]
+    pub no_report: bool,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// No progress line on stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
 
 /// Runs `hexa sim`.
 pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {

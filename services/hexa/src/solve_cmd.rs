@@ -1,12 +1,25 @@
 //! `hexa solve`: one OCP solved to convergence, for debugging and for comparing solvers.
 
-use crate::cli::SolveArgs;
 use anyhow::{Context, bail};
 use hexa_model::{Input, ModelFile, State};
 use hexa_nmpc::{Deadline, Nmpc, NmpcSettings, ObstacleEstimate, Pose, TickInput};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `hexa solve`.
+#[derive(Debug, clap::Args)]
+pub struct SolveArgs {
+    /// Problem file (JSON): see `hexa solve --help` and deploy/problems/example.json.
+    ///
+    /// Keys: `model` (path to a model TOML), `x0` [8], `last_command` [4], `time_s`,
+    /// `reference` (N poses [x, y, z, psi] for k = 1..N), `obstacles` ([{position, velocity,
+    /// radius}]), `settings` (NMPC settings, any subset).
+    pub problem: PathBuf,
+    /// SQP iteration limit for "to convergence".
+    #[arg(long, default_value_t = 100)]
+    pub max_iterations: usize,
+}
 
 /// The problem file.
 #[derive(Debug, Clone, Deserialize)]

@@ -12,7 +12,7 @@
 use hexa_bus::{Bus, LinkStats, Subscriber};
 use hexa_log::{Channel, Recorder};
 use hexa_msgs::{HealthState, Message, ServiceKind, Topic, TopicName, TopicVisitor};
-use hexa_service::{Heartbeat, StopFlag};
+use hexa_service::{BusArgs, Heartbeat, StopFlag};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -31,12 +31,9 @@ pub struct Args {
     /// Flush at least this often \[s\].
     #[arg(long, default_value_t = 1.0)]
     pub flush_s: f64,
-    /// Service configuration file (TOML with a [bus] table); flags override it.
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
-    /// Transport.
+    /// The bus: configuration file and transport flags.
     #[command(flatten)]
-    pub transport: hexa_bus::TransportArgs,
+    pub bus: BusArgs,
 }
 
 /// One topic's subscription and its log channel.
@@ -110,11 +107,7 @@ fn reports_gaps(topic: TopicName) -> bool {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
     let stop = StopFlag::install()?;
-    let base = match &args.config {
-        Some(p) => hexa_service::ServiceConfig::load(p)?.bus,
-        None => hexa_bus::BusConfig::default(),
-    };
-    let bus = Bus::open(&args.transport.apply(base)?, "logger")?;
+    let bus = Bus::open(&args.bus.bus_config()?, "logger")?;
     let out = output_path(&args.out);
     let mut rec = Recorder::create(&out, Duration::from_secs_f64(args.flush_s.max(0.01)))?;
     if let Some(path) = &args.scenario {

@@ -5,10 +5,10 @@
 //! takes only samples from other sessions (`Locality::Remote`), and the iceoryx2 subscriber
 //! skips samples published by this bridge's own iceoryx2 publisher of the same topic.
 
-use crate::config::{BusConfig, IceoryxSettings, TransportKind, ZenohSettings};
+use crate::config::BusConfig;
 use crate::error::BusError;
 use crate::iox::{IoxContext, IoxPublisher};
-use crate::topics::{Topic, TopicName, TopicVisitor, VehicleId};
+use crate::topics::{Topic, TopicName, TopicVisitor};
 use crate::zenoh_backend::{Received, ZenohContext};
 use hexa_msgs::Message;
 use serde::{Deserialize, Serialize};
@@ -18,15 +18,22 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// What a bridge forwards, and over which links.
+///
+/// ```toml
+/// to_zenoh = ["state", "true_state", "health"]
+/// from_zenoh = ["command", "health"]
+/// [bus]                 # as in every service's file: vehicle, [bus.iceoryx2], [bus.zenoh]
+/// vehicle = "hexa1"
+/// [bus.zenoh]
+/// config_file = "/etc/hexa/zenoh/client.json5"
+/// ```
+/// A bridge always uses both transports: `bus.iceoryx2` is this host's domain, `bus.zenoh`
+/// the session to the other hosts, and `bus.transport` is not read.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeConfig {
-    /// The vehicle.
-    pub vehicle: VehicleId,
-    /// This host's iceoryx2 domain.
-    pub iceoryx2: IceoryxSettings,
-    /// The Zenoh session to the other hosts.
-    pub zenoh: ZenohSettings,
+    /// The vehicle and both transports' settings.
+    pub bus: BusConfig,
     /// Topics forwarded from iceoryx2 to Zenoh.
     pub to_zenoh: Vec<TopicName>,
     /// Topics forwarded from Zenoh to iceoryx2.
@@ -55,15 +62,9 @@ pub struct Bridge {
 impl Bridge {
     /// Starts forwarding. `node` names the bridge's iceoryx2 node and liveliness token.
     pub fn start(config: &BridgeConfig, node: &str) -> Result<Self, BusError> {
-        let bus_cfg = BusConfig {
-            vehicle: config.vehicle.clone(),
-            transport: TransportKind::Iceoryx2,
-            iceoryx2: config.iceoryx2.clone(),
-            zenoh: config.zenoh.clone(),
-        };
-        let iox_cfg = bus_cfg.iceoryx2.iceoryx_config()?;
-        let iox = IoxContext::open(&iox_cfg, &config.vehicle, node)?;
-        let zenoh = ZenohContext::open(config.zenoh.zenoh_config()?, &config.vehicle)?;
+        let bus = &config.bus;
+        let iox = IoxContext::open(&bus.iceoryx2.iceoryx_config()?, &bus.vehicle, node)?;
+        let zenoh = ZenohContext::open(bus.zenoh.zenoh_config()?, &bus.vehicle)?;
         let stop = Arc::new(AtomicBool::new(false));
         let mut bridge = Bridge {
             zenoh: zenoh.clone(),

@@ -67,6 +67,15 @@ pub struct ServiceArgs {
     /// Real-time speed-up factor (realtime clock only).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
+    /// The bus: configuration file and transport flags.
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+/// The bus flags every service takes: a configuration file and the transport flags that
+/// override it.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct BusArgs {
     /// Service configuration file (TOML with a [bus] table); flags override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -75,7 +84,7 @@ pub struct ServiceArgs {
     pub transport: TransportArgs,
 }
 
-impl ServiceArgs {
+impl BusArgs {
     /// The bus configuration: the file's `[bus]` table (if any) with the flags applied.
     pub fn bus_config(&self) -> anyhow::Result<BusConfig> {
         let base = match &self.config {
@@ -83,6 +92,13 @@ impl ServiceArgs {
             None => BusConfig::default(),
         };
         Ok(self.transport.apply(base)?)
+    }
+}
+
+impl ServiceArgs {
+    /// The bus configuration: the file's `[bus]` table (if any) with the flags applied.
+    pub fn bus_config(&self) -> anyhow::Result<BusConfig> {
+        self.bus.bus_config()
     }
 
     /// The scenario.

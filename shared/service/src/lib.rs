@@ -14,7 +14,7 @@
 mod args;
 mod heartbeat;
 
-pub use args::{Clock, ServiceArgs, ServiceConfig};
+pub use args::{BusArgs, Clock, ServiceArgs, ServiceConfig};
 pub use heartbeat::Heartbeat;
 
 use std::sync::Arc;
