@@ -11,12 +11,11 @@
 use hexa_msgs::{CommandMode, HealthState, ServiceKind, SolveOutcome, wall_ns};
 use hexa_scenario::Scenario;
 use hexa_tests::observe::{Observer, Seen, iceoryx};
-use hexa_tests::stack::{Stack, StackOptions, clearance, paper_sim};
+use hexa_tests::stack::{ServiceName, Stack, StackOptions, clearance, paper_sim};
 use hexa_tests::unique;
 use std::time::Duration;
 
-/// The plant's default `--command-timeout-s`.
-const COMMAND_TIMEOUT_S: f64 = 0.3;
+use hexa_service::defaults::{COMMAND_TIMEOUT_S, OBSTACLE_TIMEOUT_S, STALE_MARGIN_RATE};
 /// Guard against hangs (never a timing claim).
 const GUARD: Duration = Duration::from_secs(60);
 
@@ -126,7 +125,7 @@ fn controller_sigkill_plant_hovers_then_restarted_controller_tracks() {
     let period = scenario().spec.run.period_s;
     obs.wait_sim(8.0, GUARD);
     let killed_s = obs.with(Seen::now_s);
-    stack.kill("controller");
+    stack.kill(ServiceName::Controller);
     // After the kill returned: whatever is published later comes from the restarted process.
     let killed_ns = wall_ns();
     let (last_cmd_s, failsafe_s) = watchdog_after(&obs, killed_ns);
@@ -134,7 +133,7 @@ fn controller_sigkill_plant_hovers_then_restarted_controller_tracks() {
     // Hover a while, then restart by hand (the supervisor's case is its own test below).
     obs.wait_sim(failsafe_s + 1.5, GUARD);
     let spawn_s = obs.with(Seen::now_s);
-    stack.start("controller");
+    stack.start(ServiceName::Controller);
     let ready_ns = wall_ns();
     let ready_s = obs.with(Seen::now_s);
     assert_no_dead_nodes(&stack);
@@ -188,12 +187,12 @@ fn controller_sigstop_plant_hovers_and_sigcont_resumes() {
     obs.wait_sim(8.0, GUARD);
     let stopped_ns = wall_ns();
     let stopped_s = obs.with(Seen::now_s);
-    stack.signal("controller", "STOP");
+    stack.signal(ServiceName::Controller, "STOP");
     let (last_cmd_s, failsafe_s) = watchdog_after(&obs, stopped_ns);
     obs.wait_sim(failsafe_s + 1.5, GUARD);
     let cont_ns = wall_ns();
     let cont_s = obs.with(Seen::now_s);
-    stack.signal("controller", "CONT");
+    stack.signal(ServiceName::Controller, "CONT");
     let (first, ok_s) = resumed_after(&obs, cont_ns);
     // The controller's first answer after SIGCONT: it acts on the newest state, not a backlog.
     let refused = obs.with(|s| {
@@ -252,7 +251,7 @@ fn plant_sim_killed_and_restarted_controller_waits_then_resumes_from_the_fresh_p
     let period = scenario().spec.run.period_s;
     obs.wait_sim(6.0, GUARD);
     let killed_ns = wall_ns();
-    stack.kill("plant-sim");
+    stack.kill(ServiceName::PlantSim);
     let last_state = obs.wait_for("the last state", GUARD, |s| {
         s.state.last().filter(|m| m.wall_ns <= killed_ns).copied()
     });
@@ -264,7 +263,7 @@ fn plant_sim_killed_and_restarted_controller_waits_then_resumes_from_the_fresh_p
     let detect = (degraded.wall_ns - last_state.wall_ns) as f64 * 1e-9 * stack.speed();
     std::thread::sleep(Duration::from_millis(500));
     let restart_ns = wall_ns();
-    stack.start("plant-sim");
+    stack.start(ServiceName::PlantSim);
     assert_no_dead_nodes(&stack);
     let (first, ok_s) = resumed_after(&obs, restart_ns);
     obs.wait_sim(first.stamp_s + 3.0, GUARD);
@@ -344,7 +343,7 @@ fn obstacle_gen_killed_controller_degrades_with_growing_margin_then_recovers() {
     // Kill before the vehicle passes o2 (on the path at t = 15 s): it passes it degraded.
     obs.wait_sim(11.0, GUARD);
     let killed_ns = wall_ns();
-    stack.kill("obstacle-gen");
+    stack.kill(ServiceName::ObstacleGen);
     let last_set = obs.wait_for("the last obstacle set", GUARD, |s| {
         s.obstacles.last().copied()
     });
@@ -355,7 +354,7 @@ fn obstacle_gen_killed_controller_degrades_with_growing_margin_then_recovers() {
             .copied()
     });
     obs.wait_sim(16.5, GUARD);
-    stack.start("obstacle-gen");
+    stack.start(ServiceName::ObstacleGen);
     let ready_ns = wall_ns();
     let ready_s = obs.with(Seen::now_s);
     assert_no_dead_nodes(&stack);
@@ -374,7 +373,7 @@ fn obstacle_gen_killed_controller_degrades_with_growing_margin_then_recovers() {
         .iter()
         .filter(|t| t.wall_ns > first_degraded.wall_ns - 1 && t.wall_ns < normal.wall_ns)
         .collect();
-    let rate = 0.3;
+    let rate = STALE_MARGIN_RATE;
     let max_age = outage.iter().map(|t| t.obstacle_age_s).fold(0.0, f64::max);
     let plant_failsafe = seen
         .first_health(ServiceKind::PlantSim, HealthState::Failsafe, killed_ns)
@@ -382,7 +381,7 @@ fn obstacle_gen_killed_controller_degrades_with_growing_margin_then_recovers() {
     let detect = first_degraded.stamp_s - last_set.stamp_s;
     eprintln!(
         "FIGURE obstacle-gen-kill: last obstacle set t={:.2}; degraded from t={:.2} ({detect:.3} s \
-         later, timeout 0.5); {} degraded ticks, obstacle age up to {max_age:.2} s (margin up to \
+         later, timeout {OBSTACLE_TIMEOUT_S}); {} degraded ticks, obstacle age up to {max_age:.2} s (margin up to \
          {:.2} m); restarted, ready t={ready_s:.2}; normal again t={:.2} ({:.3} s after ready); \
          plant failsafe {plant_failsafe}; min clearance {min:.3} m",
         last_set.stamp_s,
@@ -400,13 +399,14 @@ fn obstacle_gen_killed_controller_degrades_with_growing_margin_then_recovers() {
         .rfind(|t| t.wall_ns < first_degraded.wall_ns)
         .expect("a tick before");
     assert!(
-        first_degraded.obstacle_age_s > 0.5 && before.obstacle_age_s <= 0.5 + 1e-9,
-        "degraded from the first tick past the 0.5 s timeout: ages {:.2} then {:.2}",
+        first_degraded.obstacle_age_s > OBSTACLE_TIMEOUT_S
+            && before.obstacle_age_s <= OBSTACLE_TIMEOUT_S + 1e-9,
+        "degraded from the first tick past the {OBSTACLE_TIMEOUT_S} s timeout: ages {:.2} then {:.2}",
         before.obstacle_age_s,
         first_degraded.obstacle_age_s
     );
     assert!(
-        detect <= 0.5 + 0.3,
+        detect <= OBSTACLE_TIMEOUT_S + 0.3,
         "degraded {detect:.3} s after the last set"
     );
     assert!(
@@ -447,14 +447,14 @@ fn obstacle_gen_killed_controller_degrades_with_growing_margin_then_recovers() {
 fn logger_killed_nothing_else_notices_file_readable_to_last_flush_restart_writes_a_new_file() {
     let mut opts = StackOptions::default();
     opts.extra
-        .insert("logger", vec!["--flush-s".into(), "0.5".into()]);
+        .insert(ServiceName::Logger, vec!["--flush-s".into(), "0.5".into()]);
     let (mut stack, obs) = start("lkill", opts);
     obs.wait_sim(6.0, GUARD);
     let killed_ns = wall_ns();
     let killed_s = obs.with(Seen::now_s);
-    stack.kill("logger");
+    stack.kill(ServiceName::Logger);
     obs.wait_sim(killed_s + 1.0, GUARD);
-    let ready = stack.start("logger");
+    let ready = stack.start(ServiceName::Logger);
     let restart_ns = wall_ns();
     let second = std::path::PathBuf::from(
         ready

@@ -9,7 +9,7 @@
 
 use hexa_msgs::{CommandMode, HealthState, ServiceKind, wall_ns};
 use hexa_tests::observe::{Observer, Seen, iceoryx};
-use hexa_tests::stack::{SERVICES, Stack, StackOptions, clearance, root};
+use hexa_tests::stack::{SERVICES, ServiceName, Stack, StackOptions, clearance, root};
 use hexa_tests::unique;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -27,7 +27,7 @@ struct SoakOptions {
 /// What a kill cost.
 #[derive(Debug)]
 struct Recovery {
-    victim: &'static str,
+    victim: ServiceName,
     killed_s: f64,
     /// Simulated seconds from the restarted service's `ready` to normal operation.
     back_s: f64,
@@ -37,10 +37,10 @@ struct Recovery {
 
 struct SoakReport {
     recoveries: Vec<Recovery>,
-    rss: Vec<(f64, BTreeMap<&'static str, u64>)>,
+    rss: Vec<(f64, BTreeMap<ServiceName, u64>)>,
     seen: Seen,
     log_files: Vec<std::path::PathBuf>,
-    failed: Vec<&'static str>,
+    failed: Vec<ServiceName>,
     min_clearance: f64,
     violations: usize,
     failsafe_episodes: usize,
@@ -80,26 +80,30 @@ fn long_scenario(dir: &std::path::Path, sim_s: f64) -> std::path::PathBuf {
 }
 
 /// Waits until `victim` is back to normal after wall time `ready_ns`; returns the stamp.
-fn back_to_normal(obs: &Observer, victim: &str, ready_ns: u64) -> f64 {
+fn back_to_normal(obs: &Observer, victim: ServiceName, ready_ns: u64) -> f64 {
     match victim {
-        "controller" => obs.wait_for("tracking after a controller restart", GUARD, |s| {
-            s.command
-                .iter()
-                .rev()
-                .take_while(|c| c.wall_ns > ready_ns)
-                .filter(|c| c.mode().is_ok_and(|m| m == CommandMode::Tracking))
-                .last()
-                .map(|c| c.stamp_s)
-        }),
-        "obstacle-gen" => obs.wait_for("normal mode after an obstacle-gen restart", GUARD, |s| {
-            s.telemetry
-                .iter()
-                .rev()
-                .take_while(|t| t.wall_ns > ready_ns)
-                .filter(|t| t.degraded == 0)
-                .last()
-                .map(|t| t.stamp_s)
-        }),
+        ServiceName::Controller => {
+            obs.wait_for("tracking after a controller restart", GUARD, |s| {
+                s.command
+                    .iter()
+                    .rev()
+                    .take_while(|c| c.wall_ns > ready_ns)
+                    .filter(|c| c.mode().is_ok_and(|m| m == CommandMode::Tracking))
+                    .last()
+                    .map(|c| c.stamp_s)
+            })
+        }
+        ServiceName::ObstacleGen => {
+            obs.wait_for("normal mode after an obstacle-gen restart", GUARD, |s| {
+                s.telemetry
+                    .iter()
+                    .rev()
+                    .take_while(|t| t.wall_ns > ready_ns)
+                    .filter(|t| t.degraded == 0)
+                    .last()
+                    .map(|t| t.stamp_s)
+            })
+        }
         // The logger: measured from its new file at the end (its heartbeat is once a second).
         _ => obs.with(Seen::now_s),
     }
@@ -129,19 +133,23 @@ fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
             let t = obs.with(Seen::now_s);
             let sample: BTreeMap<_, _> = SERVICES
                 .iter()
-                .filter_map(|s| stack.rss_kb(s).map(|kb| (*s, kb)))
+                .filter_map(|s| stack.rss_kb(*s).map(|kb| (*s, kb)))
                 .collect();
             rss.push((t, sample));
             next_rss += Duration::from_secs(2);
         }
         if Instant::now() >= next_kill {
-            let victim = ["controller", "obstacle-gen", "logger"][(rng.next() % 3) as usize];
+            let victim = [
+                ServiceName::Controller,
+                ServiceName::ObstacleGen,
+                ServiceName::Logger,
+            ][(rng.next() % 3) as usize];
             let killed_s = obs.with(Seen::now_s);
             stack.kill(victim);
             let ready = stack.start(victim);
             let ready_ns = wall_ns();
             let ready_s = obs.with(Seen::now_s);
-            if victim == "logger" {
+            if victim == ServiceName::Logger {
                 let path = ready
                     .split("→ ")
                     .nth(1)
@@ -162,7 +170,7 @@ fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
         }
         std::thread::sleep(Duration::from_millis(20));
         assert!(
-            SERVICES.iter().all(|s| stack.is_running(s)),
+            SERVICES.iter().all(|s| stack.is_running(*s)),
             "every service still runs"
         );
     }
@@ -209,7 +217,9 @@ fn soak(tag: &str, o: &SoakOptions) -> SoakReport {
         .collect();
     let refused = seen.refused_ticks();
     // The logger's outage: from its kill to the first true state in its next file.
-    let mut logger_kills = recoveries.iter_mut().filter(|x| x.victim == "logger");
+    let mut logger_kills = recoveries
+        .iter_mut()
+        .filter(|x| x.victim == ServiceName::Logger);
     for f in log_files.iter().skip(1) {
         let Some(k) = logger_kills.next() else { break };
         if let Some(first) = hexa_log::read_log(f)
@@ -246,7 +256,7 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
     let plant: Vec<u64> = r
         .rss
         .iter()
-        .filter_map(|(_, s)| s.get("plant-sim").copied())
+        .filter_map(|(_, s)| s.get(&ServiceName::PlantSim).copied())
         .collect();
     let (first, last, max) = (
         plant.first().copied().unwrap_or(0),
@@ -256,7 +266,11 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
     eprintln!(
         "SOAK {tag}: plant-sim (never killed) RSS first {first} kB, last {last} kB, max {max} kB"
     );
-    for victim in ["controller", "obstacle-gen", "logger"] {
+    for victim in [
+        ServiceName::Controller,
+        ServiceName::ObstacleGen,
+        ServiceName::Logger,
+    ] {
         let kills: Vec<&Recovery> = r.recoveries.iter().filter(|x| x.victim == victim).collect();
         if kills.is_empty() {
             continue;
@@ -265,7 +279,7 @@ fn print(tag: &str, r: &SoakReport) -> u64 {
         let max = v.iter().copied().fold(f64::MIN, f64::max);
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         let outage = kills.iter().map(|x| x.outage_s).fold(f64::MIN, f64::max);
-        if victim == "logger" {
+        if victim == ServiceName::Logger {
             let mean = kills.iter().map(|x| x.outage_s).sum::<f64>() / kills.len() as f64;
             eprintln!(
                 "SOAK {tag}: logger killed {} times; kill to the first message in its new file: mean {mean:.3} s, max {outage:.3} s (simulated)",

@@ -4,10 +4,11 @@
 //! exchange state and commands without echo loops; garbage on a hexa Zenoh key is counted and
 //! dropped while the subscriber keeps running.
 
-use hexa_tests::{free_port, hexa, message, summary, unique};
+use hexa::topology::{BridgePair, Burst, Echo, Link, router_argv};
+use hexa_msgs::TopicName;
+use hexa_tests::{Proc, free_port, hexa, message, spawn, summary, unique};
 use std::time::{Duration, Instant};
 
-const BURST: &str = "10000";
 const BURST_N: u64 = 10_000;
 
 fn assert_complete(s: &serde_json::Value, n: u64) {
@@ -20,19 +21,16 @@ fn assert_complete(s: &serde_json::Value, n: u64) {
 #[test]
 fn burst_arrives_whole_and_in_order_over_iceoryx2() {
     let domain = unique("iox");
-    let mut echo = hexa(
+    let link = Link::iceoryx(&domain);
+    let mut echo = spawn(
         "echo",
-        &[
-            "bus", "echo", "state", "--quiet", "--count", BURST, "--domain", &domain,
-        ],
+        &counted_echo(TopicName::State, link.clone(), BURST_N),
     );
     echo.wait_line("ready", Duration::from_secs(10))
         .expect("echo ready");
-    let burst = hexa(
+    let burst = spawn(
         "burst",
-        &[
-            "bus", "burst", "--count", BURST, "--rate", "1000", "--domain", &domain,
-        ],
+        &Burst::new(TopicName::State, link, BURST_N, 1000.0).argv(),
     );
     assert_complete(&summary(&mut echo, Duration::from_secs(60)), BURST_N);
     assert!(burst.wait().expect("burst ends").success());
@@ -41,105 +39,80 @@ fn burst_arrives_whole_and_in_order_over_iceoryx2() {
 #[test]
 fn burst_arrives_whole_and_in_order_over_zenoh() {
     let ep = format!("tcp/127.0.0.1:{}", free_port().expect("port"));
-    let mut echo = hexa(
-        "echo",
-        &[
-            "bus",
-            "echo",
-            "state",
-            "--quiet",
-            "--count",
-            BURST,
-            "--transport",
-            "zenoh",
-            "--listen",
-            &ep,
-        ],
-    );
+    let listen = Link::ZenohListen {
+        endpoint: ep.clone(),
+    };
+    let mut echo = spawn("echo", &counted_echo(TopicName::State, listen, BURST_N));
     echo.wait_line("ready", Duration::from_secs(10))
         .expect("echo ready");
-    let burst = hexa(
+    let connect = Link::ZenohConnect { endpoint: ep };
+    let burst = spawn(
         "burst",
-        &[
-            "bus",
-            "burst",
-            "--count",
-            BURST,
-            "--rate",
-            "1000",
-            "--transport",
-            "zenoh",
-            "--connect",
-            &ep,
-            "--settle",
-            "1",
-        ],
+        &Burst {
+            settle_s: 1.0,
+            ..Burst::new(TopicName::State, connect, BURST_N, 1000.0)
+        }
+        .argv(),
     );
     assert_complete(&summary(&mut echo, Duration::from_secs(60)), BURST_N);
     assert!(burst.wait().expect("burst ends").success());
 }
 
-/// Two bridges joined over Zenoh: `a` forwards `to` from its domain, `b` forwards into its own.
-fn bridges(
-    tag: &str,
-    to_zenoh_a: &[&str],
-    to_zenoh_b: &[&str],
-) -> (String, String, hexa_tests::Proc, hexa_tests::Proc) {
-    let ep = format!("tcp/127.0.0.1:{}", free_port().expect("port"));
-    let (dom_a, dom_b) = (unique(&format!("{tag}a")), unique(&format!("{tag}b")));
-    let (node_a, node_b) = (unique(&format!("{tag}bra")), unique(&format!("{tag}brb")));
-    let mut args_b = vec![
-        "bridge", "--node", &node_b, "--domain", &dom_b, "--listen", &ep,
-    ];
-    for t in to_zenoh_a {
-        args_b.extend(["--from-zenoh", t]);
+/// A quiet echo of `topic` on `link` that ends after `count` messages.
+fn counted_echo(topic: TopicName, link: Link, count: u64) -> Vec<String> {
+    Echo {
+        count: Some(count),
+        ..Echo::new(topic, link)
     }
-    for t in to_zenoh_b {
-        args_b.extend(["--to-zenoh", t]);
+    .argv()
+}
+
+/// A quiet echo of `topic` on `link` that ends after `idle_s` without a message.
+fn idle_echo(topic: TopicName, link: Link, idle_s: f64) -> Vec<String> {
+    Echo {
+        idle_timeout_s: Some(idle_s),
+        ..Echo::new(topic, link)
     }
-    let mut b = hexa("bridge-b", &args_b);
+    .argv()
+}
+
+/// Two bridges joined over Zenoh: `a` forwards `a_to_b` from its domain into `b`'s, `b` sends
+/// `b_to_a` back; both ready (a has seen b). Returns (domain a, domain b, bridge a, bridge b).
+fn bridges(tag: &str, a_to_b: &[TopicName], b_to_a: &[TopicName]) -> (String, String, Proc, Proc) {
+    let pair = BridgePair {
+        endpoint: format!("tcp/127.0.0.1:{}", free_port().expect("port")),
+        domain_a: unique(&format!("{tag}a")),
+        node_a: unique(&format!("{tag}bra")),
+        domain_b: unique(&format!("{tag}b")),
+        node_b: unique(&format!("{tag}brb")),
+        a_to_b: a_to_b.to_vec(),
+        b_to_a: b_to_a.to_vec(),
+    };
+    let mut b = spawn("bridge-b", &pair.argv_b());
     b.wait_line("ready", Duration::from_secs(15))
         .expect("bridge b ready");
-    let mut args_a = vec![
-        "bridge",
-        "--node",
-        &node_a,
-        "--domain",
-        &dom_a,
-        "--connect",
-        &ep,
-        "--wait-peer",
-        &node_b,
-    ];
-    for t in to_zenoh_a {
-        args_a.extend(["--to-zenoh", t]);
-    }
-    for t in to_zenoh_b {
-        args_a.extend(["--from-zenoh", t]);
-    }
-    let mut a = hexa("bridge-a", &args_a);
+    let mut a = spawn("bridge-a", &pair.argv_a());
     a.wait_line("ready", Duration::from_secs(15))
         .expect("bridge a ready");
-    (dom_a, dom_b, a, b)
+    (pair.domain_a, pair.domain_b, a, b)
 }
 
 #[test]
 fn burst_arrives_whole_and_in_order_through_the_bridge() {
-    let (dom_a, dom_b, a, b) = bridges("brg", &["state"], &[]);
-    let mut echo = hexa(
+    let (dom_a, dom_b, a, b) = bridges("brg", &[TopicName::State], &[]);
+    let mut echo = spawn(
         "echo",
-        &[
-            "bus", "echo", "state", "--quiet", "--count", BURST, "--domain", &dom_b,
-        ],
+        &counted_echo(TopicName::State, Link::iceoryx(&dom_b), BURST_N),
     );
     echo.wait_line("ready", Duration::from_secs(10))
         .expect("echo ready");
-    let burst = hexa(
+    let burst = spawn(
         "burst",
-        &[
-            "bus", "burst", "--count", BURST, "--rate", "1000", "--domain", &dom_a, "--settle",
-            "0.5",
-        ],
+        &Burst {
+            settle_s: 0.5,
+            ..Burst::new(TopicName::State, Link::iceoryx(&dom_a), BURST_N, 1000.0)
+        }
+        .argv(),
     );
     assert_complete(&summary(&mut echo, Duration::from_secs(60)), BURST_N);
     assert!(burst.wait().expect("burst ends").success());
@@ -152,45 +125,25 @@ fn two_bridged_hosts_exchange_state_and_commands_without_echo() {
     // "air" (domain a) publishes state; "ground" (domain b) publishes commands. Both topics are
     // bridged in both directions on both bridges: without echo suppression every message
     // would come back and circulate.
-    let (air, ground, a, b) = bridges("hosts", &["state", "command"], &["state", "command"]);
-    let mut state_on_ground = hexa(
+    let both = [TopicName::State, TopicName::Command];
+    let (air, ground, a, b) = bridges("hosts", &both, &both);
+    let (air, ground) = (Link::iceoryx(&air), Link::iceoryx(&ground));
+    let mut state_on_ground = spawn(
         "echo-state",
-        &[
-            "bus", "echo", "state", "--quiet", "--count", "500", "--domain", &ground,
-        ],
+        &counted_echo(TopicName::State, ground.clone(), 500),
     );
-    let mut cmd_in_air = hexa(
+    let mut cmd_in_air = spawn(
         "echo-cmd",
-        &[
-            "bus", "echo", "command", "--quiet", "--count", "500", "--domain", &air,
-        ],
+        &counted_echo(TopicName::Command, air.clone(), 500),
     );
     // Subscribers on the publishing side must see each message once: no echo from the bridge.
-    let mut state_in_air = hexa(
+    let mut state_in_air = spawn(
         "echo-state-air",
-        &[
-            "bus",
-            "echo",
-            "state",
-            "--quiet",
-            "--idle-timeout",
-            "3",
-            "--domain",
-            &air,
-        ],
+        &idle_echo(TopicName::State, air.clone(), 3.0),
     );
-    let mut cmd_on_ground = hexa(
+    let mut cmd_on_ground = spawn(
         "echo-cmd-ground",
-        &[
-            "bus",
-            "echo",
-            "command",
-            "--quiet",
-            "--idle-timeout",
-            "3",
-            "--domain",
-            &ground,
-        ],
+        &idle_echo(TopicName::Command, ground.clone(), 3.0),
     );
     for p in [
         &mut state_on_ground,
@@ -201,18 +154,21 @@ fn two_bridged_hosts_exchange_state_and_commands_without_echo() {
         p.wait_line("ready", Duration::from_secs(10))
             .expect("echo ready");
     }
-    let s = hexa(
+    let s = spawn(
         "burst-state",
-        &[
-            "bus", "burst", "--count", "500", "--rate", "500", "--domain", &air, "--settle", "0.5",
-        ],
+        &Burst {
+            settle_s: 0.5,
+            ..Burst::new(TopicName::State, air, 500, 500.0)
+        }
+        .argv(),
     );
-    let c = hexa(
+    let c = spawn(
         "burst-cmd",
-        &[
-            "bus", "burst", "--topic", "command", "--count", "500", "--rate", "500", "--domain",
-            &ground, "--settle", "0.5",
-        ],
+        &Burst {
+            settle_s: 0.5,
+            ..Burst::new(TopicName::Command, ground, 500, 500.0)
+        }
+        .argv(),
     );
     assert_complete(&summary(&mut state_on_ground, Duration::from_secs(30)), 500);
     assert_complete(&summary(&mut cmd_in_air, Duration::from_secs(30)), 500);
@@ -227,27 +183,23 @@ fn two_bridged_hosts_exchange_state_and_commands_without_echo() {
 #[test]
 fn publisher_killed_with_sigkill_is_received_again_within_a_second() {
     let domain = unique("kill");
-    let mut echo = hexa(
+    let link = Link::iceoryx(&domain);
+    let mut echo = spawn(
         "echo",
-        &[
-            "bus",
-            "echo",
-            "state",
-            "--idle-timeout",
-            "10",
-            "--domain",
-            &domain,
-        ],
+        &Echo {
+            idle_timeout_s: Some(10.0),
+            quiet: false,
+            ..Echo::new(TopicName::State, link.clone())
+        }
+        .argv(),
     );
     echo.wait_line("ready", Duration::from_secs(10))
         .expect("echo ready");
-    let first = hexa(
-        "publisher-1",
-        &[
-            "bus", "burst", "--count", "100000", "--rate", "200", "--marker", "1", "--domain",
-            &domain,
-        ],
-    );
+    let publisher = |marker: f64| Burst {
+        marker,
+        ..Burst::new(TopicName::State, link.clone(), 100_000, 200.0)
+    };
+    let first = spawn("publisher-1", &publisher(1.0).argv());
     // Let it run, then kill it mid-stream (it may hold a loaned sample).
     let mut seen = 0;
     while seen < 40 {
@@ -260,13 +212,7 @@ fn publisher_killed_with_sigkill_is_received_again_within_a_second() {
     }
     first.kill().expect("SIGKILL");
     let restarted_at = Instant::now();
-    let second = hexa(
-        "publisher-2",
-        &[
-            "bus", "burst", "--count", "100000", "--rate", "200", "--marker", "2", "--domain",
-            &domain,
-        ],
-    );
+    let second = spawn("publisher-2", &publisher(2.0).argv());
     let first_from_second = loop {
         let line = echo
             .next_line(Duration::from_secs(5))
@@ -295,21 +241,10 @@ fn garbage_on_a_zenoh_key_is_counted_and_dropped_and_the_subscriber_keeps_going(
     use zenoh::Wait;
     let port = free_port().expect("port");
     let ep = format!("tcp/127.0.0.1:{port}");
-    let mut echo = hexa(
-        "echo",
-        &[
-            "bus",
-            "echo",
-            "state",
-            "--quiet",
-            "--idle-timeout",
-            "3",
-            "--transport",
-            "zenoh",
-            "--listen",
-            &ep,
-        ],
-    );
+    let listen = Link::ZenohListen {
+        endpoint: ep.clone(),
+    };
+    let mut echo = spawn("echo", &idle_echo(TopicName::State, listen, 3.0));
     echo.wait_line("ready", Duration::from_secs(10))
         .expect("echo ready");
     // A rogue peer: a real Zenoh session publishing arbitrary bytes on hexa/hexa1/state.
@@ -346,22 +281,16 @@ fn garbage_on_a_zenoh_key_is_counted_and_dropped_and_the_subscriber_keeps_going(
     bytes.push(1);
     publisher.put(bytes).wait().expect("put");
     // Then real messages: they still get through.
-    let burst = hexa(
+    let connect = Link::ZenohConnect {
+        endpoint: ep.clone(),
+    };
+    let burst = spawn(
         "burst",
-        &[
-            "bus",
-            "burst",
-            "--count",
-            "200",
-            "--rate",
-            "500",
-            "--transport",
-            "zenoh",
-            "--connect",
-            &ep,
-            "--settle",
-            "1",
-        ],
+        &Burst {
+            settle_s: 1.0,
+            ..Burst::new(TopicName::State, connect, 200, 500.0)
+        }
+        .argv(),
     );
     let s = summary(&mut echo, Duration::from_secs(30));
     assert!(burst.wait().expect("ends").success());
@@ -378,28 +307,25 @@ fn garbage_on_a_zenoh_key_is_counted_and_dropped_and_the_subscriber_keeps_going(
 #[test]
 fn burst_arrives_whole_through_our_zenoh_router() {
     let ep = format!("tcp/127.0.0.1:{}", free_port().expect("port"));
-    let mut router = hexa("router", &["bus", "router", "--listen", &ep]);
+    let mut router = spawn("router", &router_argv(&ep));
     router
         .wait_line("ready", Duration::from_secs(10))
         .expect("router ready");
-    let client = [
-        "--transport",
-        "zenoh",
-        "--zenoh-mode",
-        "client",
-        "--connect",
-        &ep,
-    ];
-    let mut args = vec!["bus", "echo", "state", "--quiet", "--count", "2000"];
-    args.extend(client);
-    let mut echo = hexa("echo", &args);
+    let client = Link::ZenohClient { endpoint: ep };
+    let mut echo = spawn(
+        "echo",
+        &counted_echo(TopicName::State, client.clone(), 2000),
+    );
     echo.wait_line("ready", Duration::from_secs(10))
         .expect("echo ready");
-    let mut args = vec![
-        "bus", "burst", "--count", "2000", "--rate", "1000", "--settle", "1",
-    ];
-    args.extend(client);
-    let burst = hexa("burst", &args);
+    let burst = spawn(
+        "burst",
+        &Burst {
+            settle_s: 1.0,
+            ..Burst::new(TopicName::State, client, 2000, 1000.0)
+        }
+        .argv(),
+    );
     assert_complete(&summary(&mut echo, Duration::from_secs(60)), 2000);
     assert!(burst.wait().expect("burst ends").success());
     assert!(
@@ -411,18 +337,9 @@ fn burst_arrives_whole_through_our_zenoh_router() {
 #[test]
 fn nodes_lists_and_sweeps_a_domain() {
     let domain = unique("nodes");
-    let mut echo = hexa(
+    let mut echo = spawn(
         "echo",
-        &[
-            "bus",
-            "echo",
-            "state",
-            "--quiet",
-            "--idle-timeout",
-            "30",
-            "--domain",
-            &domain,
-        ],
+        &idle_echo(TopicName::State, Link::iceoryx(&domain), 30.0),
     );
     echo.wait_line("ready", Duration::from_secs(10))
         .expect("echo ready");

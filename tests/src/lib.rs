@@ -6,6 +6,7 @@
 
 #![warn(missing_docs)]
 
+pub mod compose;
 pub mod observe;
 pub mod python;
 pub mod stack;
@@ -32,6 +33,11 @@ pub fn hexa_exe() -> PathBuf {
 pub fn hexa(name: &str, args: &[&str]) -> Proc {
     let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
     Proc::spawn_exe(&hexa_exe(), name, &args).expect("spawn hexa")
+}
+
+/// Spawns `hexa ARGV…` (a command line built by `hexa::topology` or `hexa::launch`).
+pub fn spawn(name: &str, argv: &[String]) -> Proc {
+    Proc::spawn_exe(&hexa_exe(), name, argv).expect("spawn hexa")
 }
 
 /// A name unique to this test process and `tag` (iceoryx2 domains, Zenoh node names).

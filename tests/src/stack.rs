@@ -3,13 +3,16 @@
 //! supervisor, so it knows each fault's moment.
 
 use crate::{Proc, hexa_exe};
+pub use hexa::launch::ServiceName;
+use hexa::launch::StackSpec;
+use hexa_service::Clock;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
 /// The services in start order (the plant last: its clock starts when the others listen).
-pub const SERVICES: [&str; 4] = ["logger", "controller", "obstacle-gen", "plant-sim"];
+pub const SERVICES: [ServiceName; 4] = ServiceName::START_ORDER;
 
 /// The repository root.
 pub fn root() -> PathBuf {
@@ -37,7 +40,7 @@ pub struct StackOptions {
     /// Real-time speed-up.
     pub speed: f64,
     /// Extra flags per service.
-    pub extra: BTreeMap<&'static str, Vec<String>>,
+    pub extra: BTreeMap<ServiceName, Vec<String>>,
 }
 
 impl Default for StackOptions {
@@ -56,20 +59,28 @@ pub struct Stack {
     pub domain: String,
     /// The test's directory (logs).
     pub dir: PathBuf,
-    opts: StackOptions,
-    procs: BTreeMap<&'static str, Proc>,
-    logger_out: PathBuf,
+    spec: StackSpec,
+    procs: BTreeMap<ServiceName, Proc>,
 }
 
 impl Stack {
     /// An empty stack in a new domain (nothing started).
     pub fn new(tag: &str, opts: StackOptions) -> Self {
         let dir = tmp_dir(tag);
+        let domain = crate::unique(tag);
+        let spec = StackSpec {
+            scenario: opts.scenario,
+            clock: Clock::Realtime,
+            speed: opts.speed,
+            domain: domain.clone(),
+            log: dir.join("log.mcap"),
+            record_scenario: false,
+            extra: opts.extra,
+        };
         Self {
-            domain: crate::unique(tag),
-            logger_out: dir.join("log.mcap"),
+            domain,
             dir,
-            opts,
+            spec,
             procs: BTreeMap::new(),
         }
     }
@@ -82,31 +93,14 @@ impl Stack {
     }
 
     /// The command line of a service.
-    pub fn args(&self, name: &str) -> Vec<String> {
-        let mut v = vec![name.to_string()];
-        if name == "logger" {
-            v.extend(["--out".into(), self.logger_out.display().to_string()]);
-        } else {
-            v.extend([
-                "--scenario".into(),
-                self.opts.scenario.display().to_string(),
-                "--clock".into(),
-                "realtime".into(),
-                "--speed".into(),
-                self.opts.speed.to_string(),
-            ]);
-        }
-        v.extend(["--domain".into(), self.domain.clone()]);
-        if let Some(extra) = self.opts.extra.get(name) {
-            v.extend(extra.iter().cloned());
-        }
-        v
+    pub fn args(&self, name: ServiceName) -> Vec<String> {
+        self.spec.argv(name)
     }
 
     /// Starts (or restarts) `name` and waits for its `ready` line, which it returns.
-    pub fn start(&mut self, name: &'static str) -> String {
-        assert!(!self.procs.contains_key(name), "{name} is already running");
-        let mut p = Proc::spawn_exe(&hexa_exe(), name, &self.args(name)).expect("spawn");
+    pub fn start(&mut self, name: ServiceName) -> String {
+        assert!(!self.procs.contains_key(&name), "{name} is already running");
+        let mut p = Proc::spawn_exe(&hexa_exe(), name.as_str(), &self.args(name)).expect("spawn");
         let line = p
             .wait_line("ready", Duration::from_secs(60))
             .unwrap_or_else(|e| panic!("{name} ready: {e:#}"));
@@ -115,13 +109,13 @@ impl Stack {
     }
 
     /// SIGKILL: no chance to clean up.
-    pub fn kill(&mut self, name: &str) {
-        let p = self.procs.remove(name).expect("running");
+    pub fn kill(&mut self, name: ServiceName) {
+        let p = self.procs.remove(&name).expect("running");
         p.kill().expect("SIGKILL");
     }
 
     /// Sends `signal` (`STOP`, `CONT`, …) with the `kill` command.
-    pub fn signal(&self, name: &str, signal: &str) {
+    pub fn signal(&self, name: ServiceName, signal: &str) {
         let pid = self.pid(name);
         let ok = Command::new("kill")
             .arg(format!("-{signal}"))
@@ -133,32 +127,32 @@ impl Stack {
     }
 
     /// The process id of a running service.
-    pub fn pid(&self, name: &str) -> u32 {
-        self.procs.get(name).expect("running").pid()
+    pub fn pid(&self, name: ServiceName) -> u32 {
+        self.procs.get(&name).expect("running").pid()
     }
 
     /// The resident memory of a running service \[kB\] (`None` if it is gone).
-    pub fn rss_kb(&self, name: &str) -> Option<u64> {
-        rss_kb(self.procs.get(name)?.pid())
+    pub fn rss_kb(&self, name: ServiceName) -> Option<u64> {
+        rss_kb(self.procs.get(&name)?.pid())
     }
 
     /// True while `name` runs.
-    pub fn is_running(&mut self, name: &str) -> bool {
-        match self.procs.get_mut(name) {
+    pub fn is_running(&mut self, name: ServiceName) -> bool {
+        match self.procs.get_mut(&name) {
             Some(p) => matches!(p.try_wait(), Ok(None)),
             None => false,
         }
     }
 
     /// SIGTERM and wait; returns whether it exited 0.
-    pub fn stop(&mut self, name: &str) -> bool {
-        let p = self.procs.remove(name).expect("running");
+    pub fn stop(&mut self, name: ServiceName) -> bool {
+        let p = self.procs.remove(&name).expect("running");
         p.terminate().expect("terminates").success()
     }
 
     /// Stops the logger with SIGTERM and returns the lines it printed after (its counts).
     pub fn stop_logger(&mut self) -> Vec<String> {
-        let mut p = self.procs.remove("logger").expect("running");
+        let mut p = self.procs.remove(&ServiceName::Logger).expect("running");
         let pid = p.pid();
         let _ = Command::new("kill")
             .arg("-TERM")
@@ -178,10 +172,10 @@ impl Stack {
 
     /// Stops everything still running (plant first, logger last); returns the services that
     /// did not exit 0.
-    pub fn stop_all(&mut self) -> Vec<&'static str> {
+    pub fn stop_all(&mut self) -> Vec<ServiceName> {
         let mut failed = Vec::new();
-        for name in ["plant-sim", "controller", "obstacle-gen", "logger"] {
-            if let Some(p) = self.procs.remove(name)
+        for name in ServiceName::STOP_ORDER {
+            if let Some(p) = self.procs.remove(&name)
                 && !p.terminate().expect("terminates").success()
             {
                 failed.push(name);
@@ -192,12 +186,12 @@ impl Stack {
 
     /// The logger's first output file.
     pub fn log_path(&self) -> &Path {
-        &self.logger_out
+        &self.spec.log
     }
 
     /// The real-time speed-up.
     pub fn speed(&self) -> f64 {
-        self.opts.speed
+        self.spec.speed
     }
 }
 

@@ -22,7 +22,7 @@ use hexa_convert::{self as convert, TickMeta};
 use hexa_model::{Input, State};
 use hexa_msgs::{HealthState, ObstacleSet, ServiceKind};
 use hexa_nmpc::{Deadline, ObstacleEstimate};
-use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag};
+use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag, defaults};
 use hexa_sim::ControllerRunner;
 use std::time::{Duration, Instant};
 
@@ -34,24 +34,24 @@ pub struct Args {
     #[command(flatten)]
     pub common: ServiceArgs,
     /// Real time: refuse states older than this \[s, simulated time\].
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = defaults::MAX_STATE_AGE_S)]
     pub max_state_age_s: f64,
     /// Real time: obstacle data older than this \[s, simulated\] puts the controller in degraded mode.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = defaults::OBSTACLE_TIMEOUT_S)]
     pub obstacle_timeout_s: f64,
     /// Degraded mode: obstacle radii grow by this rate × the data's age \[m/s\].
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = defaults::STALE_MARGIN_RATE)]
     pub stale_margin_rate: f64,
     /// The plant's watchdog timeout \[s, simulated\]: after a longer gap in the commands the
     /// plant has hovered, so planning restarts from a zero last command.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = defaults::COMMAND_TIMEOUT_S)]
     pub plant_command_timeout_s: f64,
     /// Real time: wall seconds to wait for the obstacle set stamped with the state's time
     /// before planning on the newest one.
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = defaults::OBSTACLE_GRACE_S)]
     pub obstacle_grace_s: f64,
     /// Lockstep: wall seconds to wait for the obstacle set of a state.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = defaults::LOCKSTEP_WAIT_S)]
     pub lockstep_wait_s: f64,
 }
 

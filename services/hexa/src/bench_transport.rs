@@ -8,6 +8,7 @@
 
 use crate::bus_cmd::EchoSummary;
 use crate::procs::{Proc, free_port};
+use crate::topology::{BridgePair, Burst, Echo, Link, router_argv};
 use anyhow::bail;
 use hexa_msgs::TopicName;
 use std::process::ExitCode;
@@ -43,10 +44,6 @@ pub struct BenchArgs {
     pub probe_only: bool,
 }
 
-fn s(v: &[&str]) -> Vec<String> {
-    v.iter().map(|x| x.to_string()).collect()
-}
-
 struct Measure {
     summary: EchoSummary,
 }
@@ -56,125 +53,72 @@ fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Resu
         "state" => TopicName::State,
         "obstacles64" => TopicName::Obstacles,
         other => bail!("unknown payload {other:?}"),
-    }
-    .as_str();
-    let id = format!("bench{}x{run}", std::process::id());
-    let count = a.messages.to_string();
-    let rate = a.rate.to_string();
-    let mut echo_args = s(&[
-        "bus",
-        "echo",
-        topic,
-        "--quiet",
-        "--idle-timeout",
-        "5",
-        "--warmup",
-        "100",
-        "--count",
-    ]);
-    echo_args.push(count.clone());
-    let mut burst_args = s(&[
-        "bus",
-        "burst",
-        "--topic",
-        topic,
-        "--obstacles",
-        "64",
-        "--count",
-    ]);
-    burst_args.extend([count, "--rate".into(), rate]);
-    let mut helpers = Vec::new();
-    let path = match path.strip_suffix("-spin") {
-        Some(base) => {
-            // Spin longer than the publication period: the subscriber never sleeps.
-            echo_args.extend(s(&["--spin-us", "1000000"]));
-            base
-        }
-        None => path,
     };
-    match path {
-        "iceoryx2" => {
-            echo_args.extend(s(&["--transport", "iceoryx2", "--domain", &id]));
-            burst_args.extend(s(&["--transport", "iceoryx2", "--domain", &id]));
-        }
+    let id = format!("bench{}x{run}", std::process::id());
+    let (path, spin) = match path.strip_suffix("-spin") {
+        // Spin longer than the publication period: the subscriber never sleeps.
+        Some(base) => (base, 1_000_000),
+        None => (path, 0),
+    };
+    let mut helpers = Vec::new();
+    // (where the echo listens, where the burst publishes, how long the burst settles first)
+    let (echo_link, burst_link, settle_s) = match path {
+        "iceoryx2" => (Link::iceoryx(&id), Link::iceoryx(&id), 0.0),
         "zenoh-p2p" => {
-            let ep = format!("tcp/127.0.0.1:{}", free_port()?);
-            echo_args.extend(s(&["--transport", "zenoh", "--listen", &ep]));
-            burst_args.extend(s(&[
-                "--transport",
-                "zenoh",
-                "--connect",
-                &ep,
-                "--settle",
-                "0.5",
-            ]));
+            let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+            (
+                Link::ZenohListen {
+                    endpoint: endpoint.clone(),
+                },
+                Link::ZenohConnect { endpoint },
+                0.5,
+            )
         }
         "zenoh-router" => {
-            let ep = format!("tcp/127.0.0.1:{}", free_port()?);
-            let mut router = Proc::spawn("router", &s(&["bus", "router", "--listen", &ep]))?;
+            let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+            let mut router = Proc::spawn("router", &router_argv(&endpoint))?;
             router.wait_line("ready", Duration::from_secs(10))?;
             helpers.push(router);
-            let client = [
-                "--transport",
-                "zenoh",
-                "--zenoh-mode",
-                "client",
-                "--connect",
-                &ep,
-            ];
-            echo_args.extend(s(&client));
-            burst_args.extend(s(&client));
-            burst_args.extend(s(&["--settle", "0.5"]));
+            let client = Link::ZenohClient { endpoint };
+            (client.clone(), client, 0.5)
         }
         "bridged" => {
-            let ep = format!("tcp/127.0.0.1:{}", free_port()?);
-            let (dom_a, dom_b) = (format!("{id}a"), format!("{id}b"));
-            let mut b = Proc::spawn(
-                "bridge-b",
-                &s(&[
-                    "bridge",
-                    "--node",
-                    "bridge-b",
-                    "--domain",
-                    &dom_b,
-                    "--listen",
-                    &ep,
-                    "--from-zenoh",
-                    topic,
-                ]),
-            )?;
+            let pair = BridgePair {
+                endpoint: format!("tcp/127.0.0.1:{}", free_port()?),
+                domain_a: format!("{id}a"),
+                node_a: "bridge-a".into(),
+                domain_b: format!("{id}b"),
+                node_b: "bridge-b".into(),
+                a_to_b: vec![topic],
+                b_to_a: Vec::new(),
+            };
+            let mut b = Proc::spawn("bridge-b", &pair.argv_b())?;
             b.wait_line("ready", Duration::from_secs(10))?;
-            let mut bridge_a = Proc::spawn(
-                "bridge-a",
-                &s(&[
-                    "bridge",
-                    "--node",
-                    "bridge-a",
-                    "--domain",
-                    &dom_a,
-                    "--connect",
-                    &ep,
-                    "--to-zenoh",
-                    topic,
-                    "--wait-peer",
-                    "bridge-b",
-                ]),
-            )?;
+            let mut bridge_a = Proc::spawn("bridge-a", &pair.argv_a())?;
             bridge_a.wait_line("ready", Duration::from_secs(10))?;
             helpers.push(b);
             helpers.push(bridge_a);
-            echo_args.extend(s(&["--transport", "iceoryx2", "--domain", &dom_b]));
-            burst_args.extend(s(&[
-                "--transport",
-                "iceoryx2",
-                "--domain",
-                &dom_a,
-                "--settle",
-                "0.3",
-            ]));
+            (
+                Link::iceoryx(&pair.domain_b),
+                Link::iceoryx(&pair.domain_a),
+                0.3,
+            )
         }
         other => bail!("unknown path {other:?}"),
+    };
+    let echo_args = Echo {
+        count: Some(a.messages),
+        idle_timeout_s: Some(5.0),
+        warmup: 100,
+        spin_us: spin,
+        ..Echo::new(topic, echo_link)
     }
+    .argv();
+    let burst_args = Burst {
+        settle_s,
+        ..Burst::new(topic, burst_link, a.messages, a.rate)
+    }
+    .argv();
     let mut echo = Proc::spawn("echo", &echo_args)?;
     echo.wait_line("ready", Duration::from_secs(10))?;
     let burst = Proc::spawn("burst", &burst_args)?;

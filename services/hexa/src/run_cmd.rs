@@ -2,12 +2,14 @@
 //! restarted per policy, stopped cleanly — then the log read back into the same summary and
 //! metrics as `hexa sim`.
 
+use crate::launch::{RestartPolicy, ServiceName, StackSpec};
 use crate::procs::Proc;
 use crate::run_progress::Progress;
 use anyhow::{Context, bail};
 use hexa_bus::{Bus, BusConfig, IceoryxSettings, TransportKind, topics};
 use hexa_scenario::Scenario;
 use hexa_service::{Clock, StopFlag};
+use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,17 +48,9 @@ pub struct RunArgs {
     pub cpu_wakeup_latency_us: Option<u32>,
 }
 
-/// How often a service may be restarted after a failure.
-fn restart_budget(service: &str) -> u32 {
-    match service {
-        // The plant is the vehicle: its end is the run's end.
-        "plant-sim" => 0,
-        _ => 3,
-    }
-}
-
+/// A supervised service.
 struct Service {
-    name: &'static str,
+    name: ServiceName,
     args: Vec<String>,
     proc: Option<Proc>,
     restarts: u32,
@@ -64,15 +58,31 @@ struct Service {
 }
 
 impl Service {
+    fn new(spec: &StackSpec, name: ServiceName) -> Self {
+        Self {
+            name,
+            args: spec.argv(name),
+            proc: None,
+            restarts: 0,
+            failed: false,
+        }
+    }
+
     fn start(&mut self) -> anyhow::Result<()> {
         // Each service is its own process: this executable's subcommand of the same name (the
         // stand-alone binaries run the same code).
-        let mut args = vec![self.name.to_string()];
-        args.extend(self.args.iter().cloned());
-        let mut p = Proc::spawn(self.name, &args)?;
+        let mut p = Proc::spawn(self.name.as_str(), &self.args)?;
         p.wait_line("ready", Duration::from_secs(30))?;
         self.proc = Some(p);
         Ok(())
+    }
+
+    /// True when a failed exit may be answered with a restart.
+    fn may_restart(&self) -> bool {
+        match self.name.restart_policy() {
+            RestartPolicy::Never => false,
+            RestartPolicy::OnFailure { max_restarts } => self.restarts < max_restarts,
+        }
     }
 }
 
@@ -109,63 +119,19 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let log = out.join("log.mcap");
     let domain = format!("run{}", std::process::id());
-    let scen = a.scenario.display().to_string();
-    let common = |extra: &[&str]| -> Vec<String> {
-        let mut v: Vec<String> = [
-            "--scenario",
-            &scen,
-            "--clock",
-            clock_name(a.clock),
-            "--speed",
-            &a.speed.to_string(),
-            "--domain",
-            &domain,
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v
+    let spec = StackSpec {
+        scenario: a.scenario.clone(),
+        clock: a.clock,
+        speed: a.speed,
+        domain: domain.clone(),
+        log: log.clone(),
+        record_scenario: true,
+        extra: BTreeMap::from([(
+            ServiceName::ObstacleGen,
+            vec!["--random".into(), a.random_obstacles.to_string()],
+        )]),
     };
-    let log_s = log.display().to_string();
-    let random = a.random_obstacles.to_string();
-    let mut services = [
-        Service {
-            name: "logger",
-            args: vec![
-                "--out".into(),
-                log_s,
-                "--domain".into(),
-                domain.clone(),
-                "--scenario".into(),
-                scen.clone(),
-            ],
-            proc: None,
-            restarts: 0,
-            failed: false,
-        },
-        Service {
-            name: "controller",
-            args: common(&[]),
-            proc: None,
-            restarts: 0,
-            failed: false,
-        },
-        Service {
-            name: "obstacle-gen",
-            args: common(&["--random", &random]),
-            proc: None,
-            restarts: 0,
-            failed: false,
-        },
-        Service {
-            name: "plant-sim",
-            args: common(&[]),
-            proc: None,
-            restarts: 0,
-            failed: false,
-        },
-    ];
+    let mut services = ServiceName::START_ORDER.map(|name| Service::new(&spec, name));
     eprintln!(
         "hexa run: {} ({:?} clock, speed {}), log {}",
         scenario.spec.name,
@@ -227,10 +193,10 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
             let Some(p) = s.proc.as_mut() else { continue };
             if let Some(status) = p.try_wait()? {
                 s.proc = None;
-                if s.name == "plant-sim" {
+                if s.name == ServiceName::PlantSim {
                     plant_done = true;
                     s.failed = !status.success();
-                } else if !status.success() && s.restarts < restart_budget(s.name) {
+                } else if !status.success() && s.may_restart() {
                     eprintln!("\nhexa run: {} exited ({status}); restarting", s.name);
                     s.restarts += 1;
                     s.start()?;
@@ -248,7 +214,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         eprintln!();
     }
     // Stop the others, the logger last so it records everything.
-    for name in ["plant-sim", "controller", "obstacle-gen", "logger"] {
+    for name in ServiceName::STOP_ORDER {
         if let Some(s) = services.iter_mut().find(|s| s.name == name)
             && let Some(p) = s.proc.take()
         {
@@ -262,7 +228,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let failed: Vec<&str> = services
         .iter()
         .filter(|s| s.failed)
-        .map(|s| s.name)
+        .map(|s| s.name.as_str())
         .collect();
     // A restarted logger continues in log-1.mcap, …: the metrics take every file.
     let recorded = hexa_log::read_run_logs(&log)?;
@@ -285,11 +251,4 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::FAILURE);
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn clock_name(c: Clock) -> &'static str {
-    match c {
-        Clock::Realtime => "realtime",
-        Clock::Lockstep => "lockstep",
-    }
 }

@@ -28,7 +28,7 @@ mod pacer;
 use hexa_bus::{Bus, topics};
 use hexa_model::Input;
 use hexa_msgs::{HealthState, ServiceKind, StateSource, VehicleState, VelocityCommand};
-use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag};
+use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag, defaults};
 use hexa_sim::{PlantRunner, TrueSample};
 use loop_latency::LoopLatency;
 use pacer::Pacer;
@@ -42,10 +42,10 @@ pub struct Args {
     #[command(flatten)]
     pub common: ServiceArgs,
     /// Failsafe hover after this long without a valid command \[s, simulated time\].
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = defaults::COMMAND_TIMEOUT_S)]
     pub command_timeout_s: f64,
     /// Lockstep: wall seconds to wait for the command of a tick before treating it as missing.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = defaults::LOCKSTEP_WAIT_S)]
     pub lockstep_wait_s: f64,
     /// Real time: when the plant finds itself this many wall milliseconds behind its
     /// schedule (its process was descheduled), it re-bases its clock instead of integrating the

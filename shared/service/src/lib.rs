@@ -5,13 +5,15 @@
 //! * [`Clock`] — `realtime` (wall clock, optionally `--speed K` faster) or `lockstep` (the
 //!   plant steps only when the command for the current tick has arrived);
 //! * [`StopFlag`] — SIGINT/SIGTERM turn into a flag, so services stop cleanly and exit 0;
-//! * [`Heartbeat`] — the health message each service publishes once per second.
+//! * [`Heartbeat`] — the health message each service publishes once per second;
+//! * [`defaults`] — the services' default settings, named once.
 //!
 //! Conversions between messages and the numerics live in `hexa-convert`, not here.
 
 #![warn(missing_docs)]
 
 mod args;
+pub mod defaults;
 mod heartbeat;
 
 pub use args::{BusArgs, Clock, ServiceArgs, ServiceConfig};

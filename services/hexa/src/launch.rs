@@ -1,0 +1,188 @@
+//! One typed description of the one-host stack: which services it has, in which order they
+//! start and stop, how each may be restarted, and the command line each gets. `hexa run`
+//! launches from it, and so do the fault and soak tests (`tests/src/stack.rs`), so the two
+//! cannot drift apart.
+
+use hexa_service::Clock;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// A service of the stack (each is a subcommand of `hexa` and a binary of its own).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ServiceName {
+    /// Records every topic to MCAP.
+    Logger,
+    /// The NMPC.
+    Controller,
+    /// The obstacles.
+    ObstacleGen,
+    /// The simulated vehicle.
+    PlantSim,
+}
+
+/// What a supervisor does when a service exits with an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RestartPolicy {
+    /// Never: its end is the run's end.
+    Never,
+    /// Start it again, up to this many times in a run.
+    OnFailure {
+        /// Restarts allowed.
+        max_restarts: u32,
+    },
+}
+
+impl ServiceName {
+    /// Every service, in start order: the plant last, so its clock starts when the others
+    /// listen.
+    pub const START_ORDER: [ServiceName; 4] = [
+        ServiceName::Logger,
+        ServiceName::Controller,
+        ServiceName::ObstacleGen,
+        ServiceName::PlantSim,
+    ];
+
+    /// Stop order: the plant first (the flight ends), the logger last (it records everything).
+    pub const STOP_ORDER: [ServiceName; 4] = [
+        ServiceName::PlantSim,
+        ServiceName::Controller,
+        ServiceName::ObstacleGen,
+        ServiceName::Logger,
+    ];
+
+    /// The subcommand and binary name.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            ServiceName::Logger => "logger",
+            ServiceName::Controller => "controller",
+            ServiceName::ObstacleGen => "obstacle-gen",
+            ServiceName::PlantSim => "plant-sim",
+        }
+    }
+
+    /// How a supervisor restarts it.
+    pub const fn restart_policy(self) -> RestartPolicy {
+        match self {
+            // The plant is the vehicle: its end is the run's end.
+            ServiceName::PlantSim => RestartPolicy::Never,
+            _ => RestartPolicy::OnFailure { max_restarts: 3 },
+        }
+    }
+}
+
+impl std::fmt::Display for ServiceName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A one-host stack: every service on one iceoryx2 domain, flying one scenario.
+#[derive(Debug, Clone)]
+pub struct StackSpec {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// The clock.
+    pub clock: Clock,
+    /// Real-time speed-up.
+    pub speed: f64,
+    /// The iceoryx2 domain (unique per stack).
+    pub domain: String,
+    /// The logger's output file.
+    pub log: PathBuf,
+    /// Record the scenario in the log's metadata (so a report needs only the log).
+    pub record_scenario: bool,
+    /// Extra flags per service, after the common ones.
+    pub extra: BTreeMap<ServiceName, Vec<String>>,
+}
+
+impl StackSpec {
+    /// The command line of `service`: `hexa <service> <flags>`' arguments, subcommand first.
+    pub fn argv(&self, service: ServiceName) -> Vec<String> {
+        let mut v = vec![service.as_str().to_string()];
+        let scenario = self.scenario.display().to_string();
+        match service {
+            ServiceName::Logger => {
+                v.extend(["--out".into(), self.log.display().to_string()]);
+                if self.record_scenario {
+                    v.extend(["--scenario".into(), scenario]);
+                }
+            }
+            _ => v.extend([
+                "--scenario".into(),
+                scenario,
+                "--clock".into(),
+                clock_name(self.clock).into(),
+                "--speed".into(),
+                self.speed.to_string(),
+            ]),
+        }
+        v.extend(["--domain".into(), self.domain.clone()]);
+        if let Some(extra) = self.extra.get(&service) {
+            v.extend(extra.iter().cloned());
+        }
+        v
+    }
+}
+
+/// The flag value of a clock.
+pub fn clock_name(c: Clock) -> &'static str {
+    match c {
+        Clock::Realtime => "realtime",
+        Clock::Lockstep => "lockstep",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    fn spec() -> StackSpec {
+        StackSpec {
+            scenario: "s.toml".into(),
+            clock: Clock::Lockstep,
+            speed: 2.0,
+            domain: "d1".into(),
+            log: "out/log.mcap".into(),
+            record_scenario: true,
+            extra: BTreeMap::from([(
+                ServiceName::ObstacleGen,
+                vec!["--random".into(), "3".into()],
+            )]),
+        }
+    }
+
+    /// Every command line parses as the service's own flags (so a renamed flag fails here).
+    #[test]
+    fn every_services_command_line_parses() {
+        let s = spec();
+        for name in ServiceName::START_ORDER {
+            let mut argv = vec!["hexa".to_string()];
+            argv.extend(s.argv(name));
+            let cli = crate::cli::Cli::try_parse_from(&argv)
+                .unwrap_or_else(|e| panic!("{name}: {argv:?}: {e}"));
+            let parsed = format!("{:?}", cli.command);
+            assert!(parsed.contains("d1"), "{name}: {parsed}");
+        }
+        let og = s.argv(ServiceName::ObstacleGen);
+        assert_eq!(&og[og.len() - 2..], ["--random", "3"]);
+        assert!(
+            s.argv(ServiceName::Logger)
+                .contains(&"--scenario".to_string())
+        );
+    }
+
+    #[test]
+    fn the_plant_is_never_restarted_and_starts_last_stops_first() {
+        assert_eq!(ServiceName::PlantSim.restart_policy(), RestartPolicy::Never);
+        assert_eq!(
+            ServiceName::START_ORDER.last(),
+            Some(&ServiceName::PlantSim)
+        );
+        assert_eq!(
+            ServiceName::STOP_ORDER.first(),
+            Some(&ServiceName::PlantSim)
+        );
+        assert_eq!(ServiceName::STOP_ORDER.last(), Some(&ServiceName::Logger));
+    }
+}

@@ -1,0 +1,332 @@
+//! The Docker Compose driver of the deployment tests (`tests/deploy.rs`): the engine check,
+//! the image built with no registry (`deploy/build-image.sh`), and [`Deployment`], one
+//! compose project brought up, watched and always taken down (its containers' output kept
+//! when a test fails).
+
+use crate::stack::root;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// The image the compose files run.
+pub const IMAGE: &str = "hexa:local";
+
+/// Wall-clock time \[ns since the epoch\].
+pub fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .expect("clock after 1970")
+        .as_nanos() as u64
+}
+
+/// False (skip) only when `HEXA_SKIP_DOCKER=1`; panics when docker is missing otherwise.
+pub fn docker_ready() -> bool {
+    if std::env::var("HEXA_SKIP_DOCKER").as_deref() == Ok("1") {
+        eprintln!("HEXA_SKIP_DOCKER=1: docker deployment test skipped");
+        return false;
+    }
+    let ok = Command::new("docker")
+        .args(["info", "--format", "{{.ServerVersion}}"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        // One line, not a backtrace: what is wrong and how to fix it.
+        eprintln!(
+            "deploy tests: no Docker engine answers `docker info`: start it (`sudo service docker \
+             start` or `sudo systemctl start docker`), or set HEXA_SKIP_DOCKER=1 to skip them"
+        );
+        std::panic::resume_unwind(Box::new("no Docker engine"));
+    }
+    IMAGE_BUILT.get_or_init(build_image);
+    true
+}
+
+static IMAGE_BUILT: OnceLock<()> = OnceLock::new();
+
+/// Builds the image with `deploy/build-image.sh` (no registry; skipped when unchanged).
+pub fn build_image() {
+    let started = Instant::now();
+    let out = run(Command::new("bash")
+        .arg(root().join("deploy/build-image.sh"))
+        .arg(IMAGE));
+    eprintln!(
+        "{} ({:.1} s)",
+        String::from_utf8_lossy(&out.stdout).trim(),
+        started.elapsed().as_secs_f64()
+    );
+}
+
+/// Runs a command to completion; panics with its output unless it succeeded.
+pub fn run(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("spawning a command");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// A command's standard output, trimmed.
+pub fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
+/// `docker-compose` (Debian's compose v1) or the `docker compose` plugin.
+pub fn compose_cmd() -> Vec<String> {
+    static CMD: OnceLock<Vec<String>> = OnceLock::new();
+    CMD.get_or_init(|| {
+        let v1 = Command::new("docker-compose")
+            .arg("version")
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if v1 {
+            vec!["docker-compose".into()]
+        } else {
+            vec!["docker".into(), "compose".into()]
+        }
+    })
+    .clone()
+}
+
+/// A fresh temporary directory the containers' user (uid 10001) can write to.
+pub fn tmp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hexa-deploy-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("tmp dir");
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o777)).expect("chmod");
+    d
+}
+
+/// One compose project: its files, environment and log folder; taken down on drop.
+pub struct Deployment {
+    /// The compose project name (unique per test process and tag).
+    pub project: String,
+    args: Vec<String>,
+    env: Vec<(String, String)>,
+    /// The test's folder (logs, certificates; kept when the test fails).
+    pub dir: PathBuf,
+    started_s: u64,
+    down: bool,
+}
+
+impl Deployment {
+    /// A project of compose `file` (under `deploy/`) with `env_file`, logging to a fresh folder.
+    pub fn new(tag: &str, file: &str, env_file: Option<&str>) -> Self {
+        let dir = tmp_dir(tag);
+        let project = format!("hexa{}{tag}", std::process::id());
+        let mut args = vec![
+            "-p".to_string(),
+            project.clone(),
+            "-f".into(),
+            root().join("deploy").join(file).display().to_string(),
+        ];
+        if let Some(e) = env_file {
+            args.push("--env-file".into());
+            args.push(root().join("deploy").join(e).display().to_string());
+        }
+        let logs = dir.join("logs");
+        std::fs::create_dir_all(&logs).expect("log dir");
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&logs, std::fs::Permissions::from_mode(0o777)).expect("chmod");
+        let env = vec![
+            ("HEXA_IMAGE".into(), IMAGE.into()),
+            ("HEXA_LOG_DIR".into(), logs.display().to_string()),
+            ("HEXA_CERTS".into(), dir.join("certs").display().to_string()),
+        ];
+        Self {
+            project,
+            args,
+            env,
+            dir,
+            started_s: now_ns() / 1_000_000_000,
+            down: false,
+        }
+    }
+
+    /// The project's certificate folder.
+    pub fn certs(&self) -> PathBuf {
+        self.dir.join("certs")
+    }
+
+    /// A log file the containers write.
+    pub fn log(&self, name: &str) -> PathBuf {
+        self.dir.join("logs").join(name)
+    }
+
+    /// Test certificates for the router, ground, air and a rogue identity.
+    pub fn make_certs(&self) {
+        run(Command::new("bash")
+            .arg(root().join("deploy/certs.sh"))
+            .arg(self.certs())
+            .args(["ground", "air", "rogue"]));
+    }
+
+    /// Runs `compose ARGS` on the project.
+    pub fn compose(&self, args: &[&str]) -> Output {
+        let cmd = compose_cmd();
+        run(Command::new(&cmd[0])
+            .args(&cmd[1..])
+            .args(&self.args)
+            .args(args)
+            .envs(self.env.iter().map(|(k, v)| (k, v))))
+    }
+
+    /// `up -d`: starts every container.
+    pub fn up(&self) {
+        self.compose(&["up", "-d", "--no-build"]);
+    }
+
+    /// The container id of a service.
+    pub fn container(&self, service: &str) -> String {
+        let id = stdout(&self.compose(&["ps", "-q", service]));
+        assert!(
+            !id.is_empty(),
+            "{}: no container for {service}",
+            self.project
+        );
+        id
+    }
+
+    /// Every container of the project: (name, status, exit code).
+    pub fn states(&self) -> Vec<(String, String, i64)> {
+        let ids = stdout(&self.compose(&["ps", "-q"]));
+        let mut out = Vec::new();
+        for id in ids.lines().filter(|l| !l.is_empty()) {
+            let s = stdout(&run(Command::new("docker").args([
+                "inspect",
+                "-f",
+                "{{.Name}} {{.State.Status}} {{.State.ExitCode}}",
+                id,
+            ])));
+            let mut p = s.split_whitespace();
+            let name = p.next().unwrap_or_default().trim_start_matches('/').into();
+            let status = p.next().unwrap_or_default().into();
+            let code = p.next().and_then(|c| c.parse().ok()).unwrap_or(-1);
+            out.push((name, status, code));
+        }
+        out
+    }
+
+    /// Waits (up to `timeout`) for a service's container to exit; its exit code.
+    pub fn wait_exit(&self, service: &str, timeout: Duration) -> i64 {
+        let id = self.container(service);
+        let deadline = Instant::now() + timeout;
+        loop {
+            let s = stdout(&run(Command::new("docker").args([
+                "inspect",
+                "-f",
+                "{{.State.Status}} {{.State.ExitCode}}",
+                &id,
+            ])));
+            if let Some(code) = s.strip_prefix("exited ") {
+                return code.parse().expect("exit code");
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{}: {service} still {s} after {timeout:?}",
+                self.project
+            );
+            std::thread::sleep(Duration::from_secs(1));
+        }
+    }
+
+    /// `compose down`: the exit code of every container that stopped during the test, read
+    /// from the engine's `die` events (the containers are gone afterwards).
+    pub fn down(&mut self) -> Vec<(String, i64)> {
+        // Every container's output, kept with the logs (a failed test keeps its folder).
+        let logs = self.compose(&["logs", "--no-color", "--timestamps"]);
+        let _ = std::fs::write(self.dir.join("compose.log"), &logs.stdout);
+        self.compose(&["down", "-v", "--timeout", "20"]);
+        self.down = true;
+        let until = now_ns() / 1_000_000_000 + 1;
+        let events = run(Command::new("docker").args([
+            "events",
+            "--since",
+            &self.started_s.to_string(),
+            "--until",
+            &until.to_string(),
+            "--filter",
+            &format!("label=com.docker.compose.project={}", self.project),
+            "--filter",
+            "event=die",
+            "--format",
+            "{{.Actor.Attributes.name}} {{.Actor.Attributes.exitCode}}",
+        ]));
+        stdout(&events)
+            .lines()
+            .filter_map(|l| {
+                let (n, c) = l.rsplit_once(' ')?;
+                Some((n.to_string(), c.parse().ok()?))
+            })
+            .collect()
+    }
+
+    /// `down`, then every container must have exited 0.
+    pub fn down_all_zero(&mut self, expected: usize) {
+        let exits = self.down();
+        eprintln!("figure {} exit codes: {exits:?}", self.project);
+        assert_eq!(
+            exits.len(),
+            expected,
+            "{}: die events {exits:?}",
+            self.project
+        );
+        assert!(
+            exits.iter().all(|(_, c)| *c == 0),
+            "{}: a container exited non-zero: {exits:?}",
+            self.project
+        );
+    }
+
+    /// Runs a one-off container of the image on one of the project's networks.
+    pub fn docker_run(&self, network: &str, certs: &Path, args: &[&str]) -> Output {
+        Command::new("docker")
+            .args(["run", "--rm", "--network"])
+            .arg(format!("{}_{network}", self.project))
+            .arg("-v")
+            .arg(format!("{}:/etc/hexa/certs:ro", certs.display()))
+            .arg(IMAGE)
+            .args(args)
+            .output()
+            .expect("docker run")
+    }
+}
+
+impl Drop for Deployment {
+    fn drop(&mut self) {
+        if self.down {
+            if !std::thread::panicking() {
+                // Passed: the logs and test keys go; a failure keeps them for a look.
+                let _ = std::fs::remove_dir_all(&self.dir);
+            }
+            return;
+        }
+        let cmd = compose_cmd();
+        let base = || {
+            let mut c = Command::new(&cmd[0]);
+            c.args(&cmd[1..])
+                .args(&self.args)
+                .envs(self.env.iter().map(|(k, v)| (k, v)));
+            c
+        };
+        if std::thread::panicking() {
+            // Every container's whole output stays in the failed test's folder.
+            if let Ok(logs) = base().args(["logs", "--no-color", "--timestamps"]).output() {
+                let _ = std::fs::write(self.dir.join("compose.log"), &logs.stdout);
+            }
+            let _ = base().args(["logs", "--no-color", "--tail", "20"]).status();
+        }
+        let _ = base()
+            .args(["down", "-v", "--timeout", "5"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status();
+    }
+}
