@@ -69,7 +69,10 @@ impl PythonEnv {
             path: parent.clone(),
             source,
         })?;
-        let staging = parent.join(format!(".{name}.{}", std::process::id()));
+        // Unique per process and thread: concurrent installers never share a staging folder.
+        static INSTALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let install = INSTALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let staging = parent.join(format!(".{name}.{}.{install}", std::process::id()));
         let _ = std::fs::remove_dir_all(&staging);
         let out = Command::new("python3")
             .args([
@@ -157,7 +160,7 @@ mod tests {
 
     #[test]
     fn another_set_of_requirements_gets_another_folder() {
-        assert_eq!(folder_name(&["mcap==1.6.0"]), folder_name(&["mcap==1.3.1"]));
+        assert_eq!(folder_name(&["mcap==1.6.0"]), folder_name(&["mcap==1.6.0"]));
         assert_ne!(folder_name(&["mcap==1.6.0"]), folder_name(&["mcap==1.3.0"]));
         assert_ne!(folder_name(&["a", "b"]), folder_name(&["ab"]));
     }

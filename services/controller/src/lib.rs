@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 
 /// controller — the NMPC.
 #[derive(Debug, clap::Parser)]
-#[command(name = "controller", version, about)]
+#[command(name = hexa_service::ServiceName::Controller.as_str(), version, about)]
 pub struct Args {
     /// Common service flags.
     #[command(flatten)]
@@ -70,7 +70,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
     args.common.validate()?;
     let stop = StopFlag::install()?;
-    let mut scenario = args.common.load_scenario()?;
+    let mut scenario = hexa_scenario::Scenario::load(&args.common.scenario)?;
     let lockstep = args.common.clock == Clock::Lockstep;
     if !lockstep {
         // A tick must end well within one period of wall time at this speed.
@@ -79,7 +79,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         nmpc.max_solve_time_s = nmpc.max_solve_time_s.min(budget);
     }
     let mut controller = ControllerRunner::new(&scenario)?;
-    let bus = Bus::open(&args.common.bus_config()?, "controller")?;
+    let bus = Bus::open(
+        &args.common.bus_config()?,
+        hexa_service::ServiceName::Controller.as_str(),
+    )?;
     let mut states = bus.subscriber(topics::STATE)?;
     let mut obstacle_sub = bus.subscriber(topics::OBSTACLES)?;
     let mut commands = bus.publisher(topics::COMMAND)?;

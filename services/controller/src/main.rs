@@ -3,5 +3,8 @@
 fn main() -> std::process::ExitCode {
     use clap::Parser;
     let args = hexa_controller::Args::parse();
-    hexa_service::exit_with("controller", hexa_controller::run(&args))
+    hexa_service::exit_with(
+        hexa_service::ServiceName::Controller.as_str(),
+        hexa_controller::run(&args),
+    )
 }

@@ -246,8 +246,8 @@ fn print_floor(f: &crate::pause_probe::PauseStats) {
 }
 
 /// How long an iceoryx2 subscriber's `recv_timeout` really waits when nothing comes: the pacing
-/// of the real-time plant depends on it (iceoryx2's own `Listener::timed_wait` waited at least
-/// 8 ms for any timeout here, so the bus waits through a `WaitSet`, whose `epoll` counts whole
+/// of the real-time plant depends on it (iceoryx2's own `Listener::timed_wait` rounds to
+/// scheduler ticks, so the bus waits through a `WaitSet`, whose `epoll` counts whole
 /// milliseconds).
 fn print_timed_wait() -> anyhow::Result<()> {
     let mut cfg = hexa_bus::BusConfig::default();

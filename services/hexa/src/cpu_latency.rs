@@ -3,9 +3,9 @@
 //!
 //! While the file is open with a value of `N` µs, the kernel's idle governor keeps every CPU out
 //! of idle states that take longer than `N` to leave; `0` leaves only polling. On a virtual
-//! machine that matters most: a halted vCPU goes back to the hypervisor, and waking it took
-//! milliseconds on this project's CI machines (a control-loop p99 of 9–28 ms at 1×, against
-//! 2.4 ms with the cores kept busy). The price is power and CPU: idle cores spin.
+//! machine that matters most: a halted vCPU goes back to the hypervisor, and waking it can take
+//! milliseconds (docs/measurements.md has the figures and the commands that measure them).
+//! The price is power and CPU: idle cores spin.
 
 use std::fs::File;
 use std::io::Write;

@@ -184,7 +184,7 @@ pub fn router_argv(endpoint: &str) -> Vec<String> {
 pub struct BridgePair {
     /// The Zenoh endpoint `b` listens on.
     pub endpoint: String,
-    /// `a`'s iceoryx2 domain and node name.
+    /// `a`'s iceoryx2 domain.
     pub domain_a: String,
     /// `a`'s node name.
     pub node_a: String,

@@ -19,7 +19,7 @@ use std::time::Duration;
 
 /// logger — records every topic to MCAP.
 #[derive(Debug, clap::Parser)]
-#[command(name = "logger", version, about)]
+#[command(name = hexa_service::ServiceName::Logger.as_str(), version, about)]
 pub struct Args {
     /// The MCAP file to write.
     #[arg(long, value_name = "FILE")]
@@ -107,7 +107,10 @@ fn reports_gaps(topic: TopicName) -> bool {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
     let stop = StopFlag::install()?;
-    let bus = Bus::open(&args.bus.bus_config()?, "logger")?;
+    let bus = Bus::open(
+        &args.bus.bus_config()?,
+        hexa_service::ServiceName::Logger.as_str(),
+    )?;
     let out = output_path(&args.out);
     let mut rec = Recorder::create(&out, Duration::from_secs_f64(args.flush_s.max(0.01)))?;
     if let Some(path) = &args.scenario {
@@ -123,10 +126,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     println!("ready: logger → {}", out.display());
     loop {
         let stopping = stop.is_set();
-        let mut n = 0;
+        // The message waited for does not count: while the plant runs one always comes, and
+        // only a pass that drained nothing ends a stopping logger.
         for tap in taps.iter_mut().filter(|t| t.topic() == PACING) {
-            n += usize::from(tap.record_next(&mut rec, Duration::from_millis(10))?);
+            tap.record_next(&mut rec, Duration::from_millis(10))?;
         }
+        let mut n = 0;
         for tap in &mut taps {
             n += tap.drain(&mut rec)?;
         }

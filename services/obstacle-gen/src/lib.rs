@@ -13,7 +13,7 @@ use std::time::Duration;
 
 /// obstacle-gen — publishes the scenario's obstacles.
 #[derive(Debug, clap::Parser)]
-#[command(name = "obstacle-gen", version, about)]
+#[command(name = hexa_service::ServiceName::ObstacleGen.as_str(), version, about)]
 pub struct Args {
     /// Common service flags.
     #[command(flatten)]
@@ -55,9 +55,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
     args.common.validate()?;
     let stop = StopFlag::install()?;
-    let scenario = args.common.load_scenario()?;
+    let scenario = hexa_scenario::Scenario::load(&args.common.scenario)?;
     let list = obstacle_list(&scenario, args.random, args.random_seed)?;
-    let bus = Bus::open(&args.common.bus_config()?, "obstacle-gen")?;
+    let bus = Bus::open(
+        &args.common.bus_config()?,
+        hexa_service::ServiceName::ObstacleGen.as_str(),
+    )?;
     let mut states = bus.subscriber(topics::STATE)?;
     let mut publisher = bus.publisher(topics::OBSTACLES)?;
     let mut heartbeat = Heartbeat::new(&bus, ServiceKind::ObstacleGen)?;

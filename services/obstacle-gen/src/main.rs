@@ -3,5 +3,8 @@
 fn main() -> std::process::ExitCode {
     use clap::Parser;
     let args = hexa_obstacle_gen::Args::parse();
-    hexa_service::exit_with("obstacle-gen", hexa_obstacle_gen::run(&args))
+    hexa_service::exit_with(
+        hexa_service::ServiceName::ObstacleGen.as_str(),
+        hexa_obstacle_gen::run(&args),
+    )
 }

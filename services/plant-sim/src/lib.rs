@@ -36,7 +36,7 @@ use std::time::{Duration, Instant};
 
 /// plant-sim — the simulated hexacopter.
 #[derive(Debug, clap::Parser)]
-#[command(name = "plant-sim", version, about)]
+#[command(name = hexa_service::ServiceName::PlantSim.as_str(), version, about)]
 pub struct Args {
     /// Common service flags.
     #[command(flatten)]
@@ -116,8 +116,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
     args.common.validate()?;
     let stop = StopFlag::install()?;
-    let scenario = args.common.load_scenario()?;
-    let bus = Bus::open(&args.common.bus_config()?, "plant-sim")?;
+    let scenario = hexa_scenario::Scenario::load(&args.common.scenario)?;
+    let bus = Bus::open(
+        &args.common.bus_config()?,
+        hexa_service::ServiceName::PlantSim.as_str(),
+    )?;
     let mut state_pub = bus.publisher(topics::STATE)?;
     let mut true_pub = bus.publisher(topics::TRUE_STATE)?;
     let mut commands = bus.subscriber(topics::COMMAND)?;

@@ -3,5 +3,8 @@
 fn main() -> std::process::ExitCode {
     use clap::Parser;
     let args = hexa_plant_sim::Args::parse();
-    hexa_service::exit_with("plant-sim", hexa_plant_sim::run(&args))
+    hexa_service::exit_with(
+        hexa_service::ServiceName::PlantSim.as_str(),
+        hexa_plant_sim::run(&args),
+    )
 }

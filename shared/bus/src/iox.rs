@@ -224,10 +224,9 @@ impl<T: Message> IoxPublisher<T> {
 ///
 /// The wait goes through a [`WaitSet`] (iceoryx2's reactor: `epoll_wait`, whole milliseconds
 /// rounded up, on high-resolution timers), not `Listener::timed_wait`: that one sets
-/// `SO_RCVTIMEO`, which the kernel rounds up to whole scheduler ticks — every timed wait lasted
-/// at least 8 ms on this machine (HZ = 250), so a plant pacing 2 ms substeps overslept and
-/// integrated them in bursts. `hexa bench-transport --probe-only` prints what a wait takes
-/// (asked 1 ms: 1.1 ms here).
+/// `SO_RCVTIMEO`, which the kernel rounds up to whole scheduler ticks (HZ), so a plant pacing
+/// 2 ms substeps would oversleep and integrate them in bursts. `hexa bench-transport
+/// --probe-only` prints what a wait takes on the machine at hand.
 pub(crate) struct IoxSubscriber<T: Message> {
     subscriber: Subscriber<Svc, T, ()>,
     listener: Listener<Svc>,

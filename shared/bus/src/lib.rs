@@ -11,7 +11,7 @@
 //! Contract: a [`Subscriber`] delivers messages in publication order; it counts what it
 //! received, what it dropped as malformed (never a panic) and the sequence-number gaps, and
 //! keeps the latest message with its age so callers can refuse stale data. Names and keys are
-//! built in [`topics`] only.
+//! built in `hexa_msgs::topic` only ([`topics`] re-exports it).
 
 #![warn(missing_docs)]
 

@@ -27,7 +27,6 @@ impl PlanInForce {
                     &settings.input_max(),
                     &settings.input_rate_max(),
                 );
-                self.age = age as usize;
                 return (u[0], CommandMode::Fallback);
             }
         }

@@ -13,7 +13,8 @@
 //! feasible (the hard-constrained problem is not, under noise).
 //!
 //! **SQP.** Each iteration linearises the dynamics (exact RK4 Jacobians) and the distance
-//! constraints at the current iterate, solves the QP ([`ocp_qp`]) and takes the full step.
+//! constraints at the current iterate, solves the QP ([`ocp_qp`]) and takes a step towards its solution, backtracked on an
+//! exact-penalty merit function (`globalisation`).
 //! The cost is quadratic in the state, so the Gauss–Newton Hessian is exact for it. Convergence
 //! is declared from the KKT conditions of the nonlinear problem at the new iterate, using the
 //! QP's multipliers: constraint residual ≤ `primal_tolerance` and Lagrangian gradient with the

@@ -13,8 +13,6 @@ pub(crate) struct PlanInForce {
     pub(crate) plan: Plan,
     /// The plan may be used (it came from a tick that solved, and is not used up).
     pub(crate) valid: bool,
-    /// Samples since the plan was made, as last used by a fallback.
-    pub(crate) age: usize,
     /// A previous tick left a guess to warm-start from.
     pub(crate) has_guess: bool,
 }
@@ -25,7 +23,6 @@ impl PlanInForce {
         Self {
             plan: Plan::zeros(n),
             valid: false,
-            age: 0,
             has_guess: false,
         }
     }
@@ -34,7 +31,6 @@ impl PlanInForce {
     pub(crate) fn reset(&mut self) {
         self.has_guess = false;
         self.valid = false;
-        self.age = 0;
     }
 
     /// The plan, while it may be used.
@@ -110,7 +106,6 @@ impl PlanInForce {
         self.plan.x[0] = input.state;
         self.plan.roll_out(model, rk);
         self.valid = true;
-        self.age = 0;
         self.plan.u[0]
     }
 }

@@ -101,11 +101,6 @@ impl ServiceArgs {
         self.bus.bus_config()
     }
 
-    /// The scenario.
-    pub fn load_scenario(&self) -> anyhow::Result<hexa_scenario::Scenario> {
-        Ok(hexa_scenario::Scenario::load(&self.scenario)?)
-    }
-
     /// Checks the flags' domains.
     pub fn validate(&self) -> anyhow::Result<()> {
         if !(self.speed.is_finite() && self.speed > 0.0 && self.speed <= 1000.0) {

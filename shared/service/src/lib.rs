@@ -6,7 +6,8 @@
 //!   plant steps only when the command for the current tick has arrived);
 //! * [`StopFlag`] — SIGINT/SIGTERM turn into a flag, so services stop cleanly and exit 0;
 //! * [`Heartbeat`] — the health message each service publishes once per second;
-//! * [`defaults`] — the services' default settings, named once.
+//! * [`defaults`] — the services' default settings, named once;
+//! * [`ServiceName`] — the stack's services: names, start/stop order, restart policy.
 //!
 //! Conversions between messages and the numerics live in `hexa-convert`, not here.
 
@@ -15,9 +16,11 @@
 mod args;
 pub mod defaults;
 mod heartbeat;
+mod service_name;
 
 pub use args::{BusArgs, Clock, ServiceArgs, ServiceConfig};
 pub use heartbeat::Heartbeat;
+pub use service_name::{RestartPolicy, ServiceName};
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

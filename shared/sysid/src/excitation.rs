@@ -208,7 +208,13 @@ impl Excitation {
             self.center[2] - x[2],
         );
         let (sn, cs) = x[3].sin_cos();
-        let dpsi = hexa_model::wrap_angle(self.center[3] - x[3]);
+        // Into [−π, π): not `hexa_model::wrap_angle`'s (−π, π], whose rounding differs by an
+        // ulp and which turns the other way at exactly π; unifying them changes every
+        // excitation flight, so it waits for a change that may alter behaviour.
+        let dpsi = {
+            let d = self.center[3] - x[3];
+            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        };
         let hold = Vector4::new(
             kp * (cs * ex + sn * ey),
             kp * (-sn * ex + cs * ey),
