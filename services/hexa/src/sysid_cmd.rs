@@ -7,8 +7,6 @@ use hexa_sysid::{
     Dataset, Derivative, DmdcFit, DmdcOptions, ElFit, ElOptions, Identifiability, RankSelection,
     Validation, ZetaBound,
 };
-use nalgebra::Vector4;
-use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -128,31 +126,16 @@ pub struct SysidArgs {
 }
 
 /// Flies `scenario` with its own controller model, then with each of `models`, on each seed
-/// (the scenario's own when `seeds` is empty); prints the metrics per model, averaged over the
-/// seeds when there are several.
+/// (the scenario's own when `seeds` is empty); the metrics per model as a table, averaged over
+/// the seeds when there are several.
 fn fly(path: &Path, models: &[(&str, VehicleModel)], seeds: &[u64]) -> anyhow::Result<String> {
     let base = hexa_scenario::Scenario::load(path)?;
-    let seeds: Vec<u64> = if seeds.is_empty() {
-        vec![base.spec.run.seed]
-    } else {
-        seeds.to_vec()
-    };
-    let mut controllers: Vec<(String, VehicleModel)> = vec![(
-        format!("own ({})", base.controller_model.name),
-        base.controller_model.clone(),
-    )];
-    controllers.extend(models.iter().map(|(n, m)| (n.to_string(), m.clone())));
-    // metrics[model][seed]
-    let mut metrics: Vec<Vec<hexa_sim::Metrics>> = vec![Vec::new(); controllers.len()];
-    for &seed in &seeds {
-        for (i, (_, model)) in controllers.iter().enumerate() {
-            let mut sc = base.clone();
-            sc.spec.run.seed = seed;
-            sc.controller_model = model.clone();
-            metrics[i].push(hexa_sim::run_lockstep(&sc, |_| {})?.metrics);
-        }
-    }
-    let seed_list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+    let models: Vec<(String, VehicleModel)> = models
+        .iter()
+        .map(|(n, m)| (n.to_string(), m.clone()))
+        .collect();
+    let comparison = hexa_sim::compare_models(&base, &models, seeds)?;
+    let seed_list: Vec<String> = comparison.seeds.iter().map(u64::to_string).collect();
     let mut s = format!(
         "closed loop: {} ({}), NMPC on each model, seed {}\n  {:<22}{:>11}{:>9}{:>11}{:>15}{:>11}{:>10}{:>10}{:>11}\n",
         base.spec.name,
@@ -168,35 +151,24 @@ fn fly(path: &Path, models: &[(&str, VehicleModel)], seeds: &[u64]) -> anyhow::R
         "fallback",
         "p99 [ms]"
     );
-    let n = seeds.len() as f64;
-    for (i, (name, _)) in controllers.iter().enumerate() {
-        let ms = &metrics[i];
-        let rmse: Vec<f64> = ms.iter().map(|m| m.rmse_pos_m).collect();
-        let mean = rmse.iter().sum::<f64>() / n;
-        let sd = (rmse.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
-        // Mean over seeds of the per-seed ratio to the own model.
-        let ratio = ms
-            .iter()
-            .zip(&metrics[0])
-            .map(|(m, o)| m.rmse_pos_m / o.rmse_pos_m)
-            .sum::<f64>()
-            / n;
-        let max_err = ms.iter().map(|m| m.max_pos_err_m).fold(0.0, f64::max);
-        let clear = ms
-            .iter()
-            .filter_map(|m| m.min_clearance_m)
-            .reduce(f64::min)
+    for r in &comparison.rows {
+        let clear = r
+            .min_clearance_m
             .map_or("—".to_string(), |c| format!("{c:.3}"));
-        let viol: u64 = ms.iter().map(|m| m.safety_violations).sum();
-        let fallback: u64 = ms.iter().map(|m| m.fallback_ticks).sum();
-        let p99 = ms.iter().map(|m| m.solve_ms.p99).fold(0.0, f64::max);
         let _ = writeln!(
             s,
-            "  {name:<22}{mean:>11.4}{sd:>9.4}{:>10.1}%{max_err:>15.4}{clear:>11}{viol:>10}{fallback:>10}{p99:>11.2}",
-            100.0 * (ratio - 1.0),
+            "  {:<22}{:>11.4}{:>9.4}{:>10.1}%{:>15.4}{clear:>11}{:>10}{:>10}{:>11.2}",
+            r.name,
+            r.rmse_mean_m,
+            r.rmse_sd_m,
+            100.0 * r.rmse_vs_own,
+            r.max_err_m,
+            r.safety_violations,
+            r.fallback_ticks,
+            r.solve_p99_ms,
         );
     }
-    if seeds.len() > 1 {
+    if comparison.seeds.len() > 1 {
         s.push_str("  (rmse: mean and sd over the seeds; vs own: mean per-seed ratio; max err, clearance, p99: worst; violations, fallback: total)\n");
     }
     Ok(s)
@@ -215,49 +187,17 @@ pub fn load_dataset(path: &Path, source: SourceArg) -> anyhow::Result<Dataset> {
 }
 
 fn dataset_from_log(path: &Path, source: SourceArg) -> anyhow::Result<Dataset> {
-    let origin = path.display().to_string();
     let log = hexa_log::read_log(path)?;
-    if log.state.is_empty() || log.command.is_empty() {
-        bail!(
-            "log {origin}: {} state and {} command messages; both topics are needed",
-            log.state.len(),
-            log.command.len()
-        );
-    }
-    let commands: HashMap<u64, [f64; 4]> = log.command.iter().map(|c| (c.state_seq, c.u)).collect();
-    let truth: HashMap<i64, [f64; 8]> = log
-        .true_state
-        .iter()
-        .map(|s| ((s.stamp_s * 1e6).round() as i64, s.x))
-        .collect();
-    let mut rows: Vec<(f64, [f64; 8], [f64; 4])> = Vec::new();
-    for s in &log.state {
-        let Some(u) = commands.get(&s.seq) else {
-            continue;
-        };
-        let x = match source {
-            SourceArg::Measured => s.x,
-            SourceArg::True => {
-                *truth
-                    .get(&((s.stamp_s * 1e6).round() as i64))
-                    .ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "log {origin}: no true_state at t = {} s (use --source measured)",
-                            s.stamp_s
-                        )
-                    })?
-            }
-        };
-        rows.push((s.stamp_s, x, *u));
-    }
-    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-    Ok(Dataset::new(
-        origin,
-        rows.iter().map(|r| r.0).collect(),
-        rows.iter()
-            .map(|r| Vector4::new(r.1[4], r.1[5], r.1[6], r.1[7]))
-            .collect(),
-        rows.iter().map(|r| Vector4::from(r.2)).collect(),
+    let source = match source {
+        SourceArg::Measured => hexa_convert::StateSource::Measured,
+        SourceArg::True => hexa_convert::StateSource::True,
+    };
+    Ok(hexa_convert::dataset(
+        &path.display().to_string(),
+        &log.state,
+        &log.true_state,
+        &log.command,
+        source,
     )?)
 }
 
@@ -477,11 +417,28 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
         .iter()
         .map(|b| b.parse())
         .collect::<Result<_, _>>()?;
-    if !(args.lambda.is_finite() && args.lambda > 0.0) {
-        bail!(
-            "option --lambda: {}: must be a positive number",
-            args.lambda
-        );
+    let dmdc_options = DmdcOptions {
+        rank,
+        derivative: match args.derivative {
+            DerivativeArg::Zoh => Derivative::Zoh,
+            DerivativeArg::Filter => Derivative::Filter {
+                lambda: args.lambda,
+            },
+        },
+        instrument: args.instrument,
+    };
+    let el_options = ElOptions {
+        a: args.a,
+        b: args.b,
+        lambda: args.lambda,
+        bounds,
+    };
+    // The options the library will use, checked before any data is read.
+    if matches!(method, Method::Dmdc | Method::Both) {
+        dmdc_options.validate()?;
+    }
+    if matches!(method, Method::El | Method::Both) {
+        el_options.validate()?;
     }
     let data = window(load_dataset(&args.data, args.source)?, &args.window)?;
     let val = match &args.validate {
@@ -507,20 +464,7 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
     let source = args.data.display().to_string();
     let mut models: Vec<(&str, VehicleModel)> = Vec::new();
     if matches!(method, Method::Dmdc | Method::Both) {
-        let derivative = match args.derivative {
-            DerivativeArg::Zoh => Derivative::Zoh,
-            DerivativeArg::Filter => Derivative::Filter {
-                lambda: args.lambda,
-            },
-        };
-        let fit = hexa_sysid::identify_dmdc(
-            &data,
-            &DmdcOptions {
-                rank,
-                derivative,
-                instrument: args.instrument,
-            },
-        )?;
+        let fit = hexa_sysid::identify_dmdc(&data, &dmdc_options)?;
         print!("\n{}", report_dmdc(&fit, truth.as_ref()));
         let scan = hexa_sysid::dead_time_scan(&data, 5);
         let best = scan
@@ -549,15 +493,7 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     if matches!(method, Method::El | Method::Both) {
-        let fit = hexa_sysid::identify_el(
-            &data,
-            &ElOptions {
-                a: args.a,
-                b: args.b,
-                lambda: args.lambda,
-                bounds: bounds.clone(),
-            },
-        )?;
+        let fit = hexa_sysid::identify_el(&data, &el_options)?;
         print!("\n{}", report_el(&fit));
         let dynamics = fit.dynamics().ok_or_else(|| {
             anyhow::anyhow!(

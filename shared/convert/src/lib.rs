@@ -1,5 +1,6 @@
 //! Messages ⇄ numerics, in one place: obstacle sets to the NMPC's estimates, the NMPC's
-//! outcome to telemetry and command messages, and back (for metrics from logs).
+//! outcome to telemetry and command messages, and back (for metrics from logs), and a
+//! flight's states and commands as a system-identification data set ([`dataset`]).
 //!
 //! The one crate where the two pillars meet: it depends on the message types and the NMPC and
 //! on nothing that does I/O, so the services, `hexa sim`'s log writer and the reports convert
@@ -11,6 +12,10 @@
 //! refused state ([`refused_telemetry`]) reads back as `None`.
 
 #![warn(missing_docs)]
+
+mod dataset;
+
+pub use dataset::{DatasetError, StateSource, dataset};
 
 use hexa_msgs::{
     CommandMode, ControllerTelemetry, Obstacle, ObstacleSet, SolveOutcome, VelocityCommand,

@@ -10,6 +10,7 @@
 
 mod closed_loop;
 mod metrics;
+mod model_comparison;
 mod plant;
 mod random;
 mod runners;
@@ -18,6 +19,7 @@ pub use closed_loop::{
     Progress, SimError, SimResult, TickRecord, obstacles_at, reference_window, run_lockstep,
 };
 pub use metrics::{ControlLoopLatency, Metrics, MetricsAccumulator, SolveTimes};
+pub use model_comparison::{ModelComparison, ModelRow, compare_models};
 pub use plant::{Plant, TrueSample};
 pub use random::{MeasurementNoise, Wind};
 pub use runners::{ControllerRunner, PlantRunner};

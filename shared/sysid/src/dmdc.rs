@@ -17,7 +17,7 @@
 //! an upper estimate and the threshold errs towards keeping fewer directions only when the
 //! model is poor. Through the filter, white noise shrinks by `√((1 − e)/(1 + e))`, `e = exp(−λΔt)`.
 
-use crate::filter::{filtered_derivative, lowpass_foh, lowpass_zoh, settle_time_s};
+use crate::filter::{check_lambda, filtered_derivative, lowpass_foh, lowpass_zoh, settle_time_s};
 use crate::logm::logm;
 use crate::rank::{RankSelection, gavish_donoho_threshold, select_rank};
 use crate::{Dataset, SysidError};
@@ -60,6 +60,16 @@ pub struct DmdcOptions {
     /// poorly excited directions, e.g. the fast poles under rate-limited inputs). The
     /// pseudo-inverse is truncated to the rank chosen on `Ω`.
     pub instrument: bool,
+}
+
+impl DmdcOptions {
+    /// Checks the options' domains (before any data is read, if the caller wishes).
+    pub fn validate(&self) -> Result<(), SysidError> {
+        match self.derivative {
+            Derivative::Zoh => Ok(()),
+            Derivative::Filter { lambda } => check_lambda(lambda),
+        }
+    }
 }
 
 /// A DMDc fit.
@@ -160,6 +170,7 @@ fn noise_estimate(data: &Dataset) -> f64 {
 
 /// Identifies `μ̇ = A μ + B u` from `data`.
 pub fn identify_dmdc(data: &Dataset, options: &DmdcOptions) -> Result<DmdcFit, SysidError> {
+    options.validate()?;
     let n = data.len();
     let dt = data.dt();
     let noise_std = noise_estimate(data);
@@ -170,12 +181,6 @@ pub fn identify_dmdc(data: &Dataset, options: &DmdcOptions) -> Result<DmdcFit, S
             noise_std,
         ),
         Derivative::Filter { lambda } => {
-            if !(lambda.is_finite() && lambda > 0.0) {
-                return Err(SysidError::Option {
-                    option: "lambda".into(),
-                    reason: format!("{lambda}: must be a positive number"),
-                });
-            }
             let f = Filtered::new(data, lambda);
             let skip = ((settle_time_s(lambda) / dt).ceil() as usize).min(n);
             if n - skip < 20 {

@@ -88,6 +88,20 @@ pub struct ElOptions {
     pub bounds: Vec<ZetaBound>,
 }
 
+impl ElOptions {
+    /// Checks the options' domains (before any data is read, if the caller wishes).
+    pub fn validate(&self) -> Result<(), SysidError> {
+        crate::filter::check_lambda(self.lambda)?;
+        if !(self.a.is_finite() && self.b.is_finite()) {
+            return Err(SysidError::Option {
+                option: "a/b".into(),
+                reason: "must be finite".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Default for ElOptions {
     fn default() -> Self {
         Self {
@@ -236,18 +250,7 @@ fn regressors(data: &Dataset, o: &ElOptions) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
 
 /// Identifies `ζ` from `data` with `a`, `b` given.
 pub fn identify_el(data: &Dataset, o: &ElOptions) -> Result<ElFit, SysidError> {
-    if !(o.lambda.is_finite() && o.lambda > 0.0) {
-        return Err(SysidError::Option {
-            option: "lambda".into(),
-            reason: format!("{}: must be a positive number", o.lambda),
-        });
-    }
-    if !(o.a.is_finite() && o.b.is_finite()) {
-        return Err(SysidError::Option {
-            option: "a/b".into(),
-            reason: "must be finite".into(),
-        });
-    }
+    o.validate()?;
     let n = data.len();
     let skip = ((settle_time_s(o.lambda) / data.dt()).ceil() as usize).min(n);
     if n - skip < 20 {

@@ -46,6 +46,19 @@ pub fn filtered_derivative(x: &[f64], fx: &[f64], lambda: f64) -> Vec<f64> {
     x.iter().zip(fx).map(|(a, b)| lambda * (a - b)).collect()
 }
 
+/// Checks a filter constant `λ` of `λ/(s+λ)` \[1/s\]: finite and positive (the one check
+/// every option holding a `λ` goes through).
+pub fn check_lambda(lambda: f64) -> Result<(), crate::SysidError> {
+    if lambda.is_finite() && lambda > 0.0 {
+        Ok(())
+    } else {
+        Err(crate::SysidError::Option {
+            option: "lambda".into(),
+            reason: format!("{lambda}: must be a positive number"),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
