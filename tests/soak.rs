@@ -79,29 +79,41 @@ fn long_scenario(dir: &std::path::Path, sim_s: f64) -> std::path::PathBuf {
     path
 }
 
+/// Among the messages published after wall time `ready_ns`, the stamp of the earliest that
+/// is normal; `fields` gives a message's (wall time, stamp, normal).
+fn earliest_after<M>(
+    msgs: &[M],
+    ready_ns: u64,
+    fields: impl Fn(&M) -> (u64, f64, bool),
+) -> Option<f64> {
+    msgs.iter()
+        .rev()
+        .map(&fields)
+        .take_while(|&(wall_ns, _, _)| wall_ns > ready_ns)
+        .filter(|&(_, _, normal)| normal)
+        .last()
+        .map(|(_, stamp_s, _)| stamp_s)
+}
+
 /// Waits until `victim` is back to normal after wall time `ready_ns`; returns the stamp.
 fn back_to_normal(obs: &Observer, victim: ServiceName, ready_ns: u64) -> f64 {
     match victim {
         ServiceName::Controller => {
             obs.wait_for("tracking after a controller restart", GUARD, |s| {
-                s.command
-                    .iter()
-                    .rev()
-                    .take_while(|c| c.wall_ns > ready_ns)
-                    .filter(|c| c.mode().is_ok_and(|m| m == CommandMode::Tracking))
-                    .last()
-                    .map(|c| c.stamp_s)
+                earliest_after(&s.command, ready_ns, |c| {
+                    (
+                        c.wall_ns,
+                        c.stamp_s,
+                        c.mode().is_ok_and(|m| m == CommandMode::Tracking),
+                    )
+                })
             })
         }
         ServiceName::ObstacleGen => {
             obs.wait_for("normal mode after an obstacle-gen restart", GUARD, |s| {
-                s.telemetry
-                    .iter()
-                    .rev()
-                    .take_while(|t| t.wall_ns > ready_ns)
-                    .filter(|t| t.degraded == 0)
-                    .last()
-                    .map(|t| t.stamp_s)
+                earliest_after(&s.telemetry, ready_ns, |t| {
+                    (t.wall_ns, t.stamp_s, t.degraded == 0)
+                })
             })
         }
         // The logger: measured from its new file at the end (its heartbeat is once a second).

@@ -48,11 +48,9 @@ fn burst_arrives_whole_and_in_order_over_zenoh() {
     let connect = Link::ZenohConnect { endpoint: ep };
     let burst = spawn(
         "burst",
-        &Burst {
-            settle_s: 1.0,
-            ..Burst::new(TopicName::State, connect, BURST_N, 1000.0)
-        }
-        .argv(),
+        &Burst::new(TopicName::State, connect, BURST_N, 1000.0)
+            .settled(1.0)
+            .argv(),
     );
     assert_complete(&summary(&mut echo, Duration::from_secs(60)), BURST_N);
     assert!(burst.wait().expect("burst ends").success());
@@ -108,11 +106,9 @@ fn burst_arrives_whole_and_in_order_through_the_bridge() {
         .expect("echo ready");
     let burst = spawn(
         "burst",
-        &Burst {
-            settle_s: 0.5,
-            ..Burst::new(TopicName::State, Link::iceoryx(&dom_a), BURST_N, 1000.0)
-        }
-        .argv(),
+        &Burst::new(TopicName::State, Link::iceoryx(&dom_a), BURST_N, 1000.0)
+            .settled(0.5)
+            .argv(),
     );
     assert_complete(&summary(&mut echo, Duration::from_secs(60)), BURST_N);
     assert!(burst.wait().expect("burst ends").success());
@@ -156,19 +152,15 @@ fn two_bridged_hosts_exchange_state_and_commands_without_echo() {
     }
     let s = spawn(
         "burst-state",
-        &Burst {
-            settle_s: 0.5,
-            ..Burst::new(TopicName::State, air, 500, 500.0)
-        }
-        .argv(),
+        &Burst::new(TopicName::State, air, 500, 500.0)
+            .settled(0.5)
+            .argv(),
     );
     let c = spawn(
         "burst-cmd",
-        &Burst {
-            settle_s: 0.5,
-            ..Burst::new(TopicName::Command, ground, 500, 500.0)
-        }
-        .argv(),
+        &Burst::new(TopicName::Command, ground, 500, 500.0)
+            .settled(0.5)
+            .argv(),
     );
     assert_complete(&summary(&mut state_on_ground, Duration::from_secs(30)), 500);
     assert_complete(&summary(&mut cmd_in_air, Duration::from_secs(30)), 500);
@@ -286,11 +278,9 @@ fn garbage_on_a_zenoh_key_is_counted_and_dropped_and_the_subscriber_keeps_going(
     };
     let burst = spawn(
         "burst",
-        &Burst {
-            settle_s: 1.0,
-            ..Burst::new(TopicName::State, connect, 200, 500.0)
-        }
-        .argv(),
+        &Burst::new(TopicName::State, connect, 200, 500.0)
+            .settled(1.0)
+            .argv(),
     );
     let s = summary(&mut echo, Duration::from_secs(30));
     assert!(burst.wait().expect("ends").success());
@@ -320,11 +310,9 @@ fn burst_arrives_whole_through_our_zenoh_router() {
         .expect("echo ready");
     let burst = spawn(
         "burst",
-        &Burst {
-            settle_s: 1.0,
-            ..Burst::new(TopicName::State, client, 2000, 1000.0)
-        }
-        .argv(),
+        &Burst::new(TopicName::State, client, 2000, 1000.0)
+            .settled(1.0)
+            .argv(),
     );
     assert_complete(&summary(&mut echo, Duration::from_secs(60)), 2000);
     assert!(burst.wait().expect("burst ends").success());

@@ -114,11 +114,9 @@ fn measure(path: &str, payload: &str, a: &BenchArgs, run: usize) -> anyhow::Resu
         ..Echo::new(topic, echo_link)
     }
     .argv();
-    let burst_args = Burst {
-        settle_s,
-        ..Burst::new(topic, burst_link, a.messages, a.rate)
-    }
-    .argv();
+    let burst_args = Burst::new(topic, burst_link, a.messages, a.rate)
+        .settled(settle_s)
+        .argv();
     let mut echo = Proc::spawn("echo", &echo_args)?;
     echo.wait_line("ready", Duration::from_secs(10))?;
     let burst = Proc::spawn("burst", &burst_args)?;

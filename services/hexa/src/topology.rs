@@ -152,6 +152,11 @@ impl Burst {
         }
     }
 
+    /// The same, waiting `settle_s` before the first message.
+    pub fn settled(self, settle_s: f64) -> Self {
+        Self { settle_s, ..self }
+    }
+
     /// The command line (after the executable).
     pub fn argv(&self) -> Vec<String> {
         let mut v = strings(&["bus", "burst", "--topic", self.topic.as_str()]);

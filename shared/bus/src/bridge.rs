@@ -79,12 +79,12 @@ impl Bridge {
             bridge
                 .counters
                 .push((format!("{topic} zenoh→iceoryx2"), counters.clone()));
-            let handle = topic.visit(FromZenoh {
+            let handle = topic.visit(Route {
                 iox: &iox,
                 zenoh: &zenoh,
                 stop: stop.clone(),
                 counters,
-                own_ids: &mut own_ids,
+                direction: Direction::FromZenoh(&mut own_ids),
             })?;
             bridge.threads.push((topic.to_string(), handle));
         }
@@ -94,12 +94,12 @@ impl Bridge {
                 .counters
                 .push((format!("{topic} iceoryx2→zenoh"), counters.clone()));
             let own = own_ids.iter().find(|(t, _)| *t == topic).map(|(_, id)| *id);
-            let handle = topic.visit(ToZenoh {
+            let handle = topic.visit(Route {
                 iox: &iox,
                 zenoh: &zenoh,
                 stop: stop.clone(),
                 counters,
-                own,
+                direction: Direction::ToZenoh(own),
             })?;
             bridge.threads.push((topic.to_string(), handle));
         }
@@ -169,85 +169,76 @@ const POLL: Duration = Duration::from_millis(100);
 
 type OwnIds = Vec<(TopicName, iceoryx2::identifiers::UniquePublisherId)>;
 
-/// Zenoh → iceoryx2 for one topic: the visitor gives the route its message type.
-struct FromZenoh<'a> {
+/// Which way a route forwards.
+enum Direction<'a> {
+    /// Zenoh → iceoryx2; the route's iceoryx2 publisher id is added to these.
+    FromZenoh(&'a mut OwnIds),
+    /// iceoryx2 → Zenoh, dropping what this bridge itself published (`own`).
+    ToZenoh(Option<iceoryx2::identifiers::UniquePublisherId>),
+}
+
+/// One route of one topic: the visitor gives it the topic's message type.
+struct Route<'a> {
     iox: &'a IoxContext,
     zenoh: &'a ZenohContext,
     stop: Arc<AtomicBool>,
     counters: Arc<RouteCounters>,
-    own_ids: &'a mut OwnIds,
+    direction: Direction<'a>,
 }
 
-impl TopicVisitor for FromZenoh<'_> {
+impl TopicVisitor for Route<'_> {
     type Output = Result<JoinHandle<Result<(), BusError>>, BusError>;
 
     fn visit<T: Message>(self, topic: Topic<T>) -> Self::Output {
-        let FromZenoh {
+        let Route {
             iox,
             zenoh,
             stop,
             counters,
-            own_ids,
+            direction,
         } = self;
-        let publisher: IoxPublisher<T> = iox.publisher(topic.name())?;
-        own_ids.push((topic.name(), publisher.id()));
-        let subscriber = zenoh.subscriber(topic.name(), true)?;
-        Ok(std::thread::spawn(move || {
-            while !stop.load(Ordering::Relaxed) {
-                match subscriber.recv_timeout::<T>(POLL)? {
-                    Some(Received::Message(m)) => {
-                        publisher.publish(&m)?;
-                        counters.forwarded.fetch_add(1, Ordering::Relaxed);
+        match direction {
+            Direction::FromZenoh(own_ids) => {
+                let publisher: IoxPublisher<T> = iox.publisher(topic.name())?;
+                own_ids.push((topic.name(), publisher.id()));
+                let subscriber = zenoh.subscriber(topic.name(), true)?;
+                Ok(std::thread::spawn(move || {
+                    while !stop.load(Ordering::Relaxed) {
+                        match subscriber.recv_timeout::<T>(POLL)? {
+                            Some(Received::Message(m)) => {
+                                publisher.publish(&m)?;
+                                counters.forwarded.fetch_add(1, Ordering::Relaxed);
+                            }
+                            Some(Received::Malformed(_)) => {
+                                counters.malformed.fetch_add(1, Ordering::Relaxed);
+                            }
+                            None => {}
+                        }
                     }
-                    Some(Received::Malformed(_)) => {
-                        counters.malformed.fetch_add(1, Ordering::Relaxed);
-                    }
-                    None => {}
-                }
+                    Ok(())
+                }))
             }
-            Ok(())
-        }))
-    }
-}
-
-/// iceoryx2 → Zenoh for one topic, dropping what this bridge itself published (`own`).
-struct ToZenoh<'a> {
-    iox: &'a IoxContext,
-    zenoh: &'a ZenohContext,
-    stop: Arc<AtomicBool>,
-    counters: Arc<RouteCounters>,
-    own: Option<iceoryx2::identifiers::UniquePublisherId>,
-}
-
-impl TopicVisitor for ToZenoh<'_> {
-    type Output = Result<JoinHandle<Result<(), BusError>>, BusError>;
-
-    fn visit<T: Message>(self, topic: Topic<T>) -> Self::Output {
-        let ToZenoh {
-            iox,
-            zenoh,
-            stop,
-            counters,
-            own,
-        } = self;
-        let subscriber = iox.subscriber::<T>(topic.name())?;
-        let publisher = zenoh.publisher(topic.name(), true)?;
-        Ok(std::thread::spawn(move || {
-            while !stop.load(Ordering::Relaxed) {
-                if let Some((m, origin)) = subscriber.recv_timeout(POLL)? {
-                    if Some(origin) == own {
-                        counters.echoes_dropped.fetch_add(1, Ordering::Relaxed);
-                        continue;
+            Direction::ToZenoh(own) => {
+                let subscriber = iox.subscriber::<T>(topic.name())?;
+                let publisher = zenoh.publisher(topic.name(), true)?;
+                Ok(std::thread::spawn(move || {
+                    while !stop.load(Ordering::Relaxed) {
+                        if let Some((m, origin)) = subscriber.recv_timeout(POLL)? {
+                            if Some(origin) == own {
+                                counters.echoes_dropped.fetch_add(1, Ordering::Relaxed);
+                                continue;
+                            }
+                            if m.check().is_err() {
+                                counters.malformed.fetch_add(1, Ordering::Relaxed);
+                                continue;
+                            }
+                            publisher.publish(&m)?;
+                            counters.forwarded.fetch_add(1, Ordering::Relaxed);
+                        }
                     }
-                    if m.check().is_err() {
-                        counters.malformed.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    }
-                    publisher.publish(&m)?;
-                    counters.forwarded.fetch_add(1, Ordering::Relaxed);
-                }
+                    Ok(())
+                }))
             }
-            Ok(())
-        }))
+        }
     }
 }

@@ -160,27 +160,14 @@ impl ObstacleConstraints {
         position(x) - self.centres[j][k]
     }
 
-    /// The QP's soft rows at the states `x`: `dist(p) ≈ d̄ + nᵀ(p − p̄) ≥ r − s`, i.e.
-    /// `nᵀp + s ≥ r − d̄ + nᵀp̄` with `n` the unit normal from the centre (`+z` at the centre);
-    /// unused slots get an always-satisfied row.
+    /// The QP's soft rows at the states `x` ([`SoftRow::linearised_distance`]); unused slots
+    /// get an always-satisfied row.
     pub(crate) fn linearised_rows(&self, x: &[State], soft: &mut [Vec<SoftRow>]) {
         for k in 1..x.len() {
             let p = position(&x[k]);
             for j in 0..self.slots {
                 soft[k - 1][j] = if j < self.chosen.len() {
-                    let diff = self.offset(j, k, &x[k]);
-                    let dist = diff.norm();
-                    let normal = if dist > 1e-9 {
-                        diff / dist
-                    } else {
-                        Vector3::z()
-                    };
-                    let mut g = State::zeros();
-                    g.fixed_rows_mut::<3>(0).copy_from(&normal);
-                    SoftRow {
-                        g,
-                        h: self.required[j] - dist + normal.dot(&p),
-                    }
+                    SoftRow::linearised_distance(&p, &self.centres[j][k], self.required[j])
                 } else {
                     SoftRow::inactive()
                 };

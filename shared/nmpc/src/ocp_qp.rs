@@ -13,7 +13,7 @@
 //! dimensions never change after construction.
 
 use hexa_model::{Input, InputJacobian, JacobianPattern, NU, NX, State, StateJacobian};
-use nalgebra::SVector;
+use nalgebra::{SVector, Vector3};
 
 /// The fixed dimensions of the QP.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -43,6 +43,25 @@ impl SoftRow {
         Self {
             g: SVector::<f64, NX>::zeros(),
             h: -1.0,
+        }
+    }
+
+    /// The distance constraint `‖p − c‖ ≥ r − s` linearised at the position `p`:
+    /// `‖p‖ ≈ d̄ + nᵀ(p − p̄)`, i.e. `nᵀp + s ≥ r − d̄ + nᵀp̄`, with `n` the unit normal from
+    /// the centre `c` (`+z` at the centre itself).
+    pub fn linearised_distance(p: &Vector3<f64>, centre: &Vector3<f64>, required: f64) -> Self {
+        let diff = p - centre;
+        let dist = diff.norm();
+        let normal = if dist > 1e-9 {
+            diff / dist
+        } else {
+            Vector3::z()
+        };
+        let mut g = SVector::<f64, NX>::zeros();
+        g.fixed_rows_mut::<3>(0).copy_from(&normal);
+        Self {
+            g,
+            h: required - dist + normal.dot(p),
         }
     }
 }

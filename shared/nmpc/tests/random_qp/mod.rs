@@ -107,20 +107,7 @@ pub fn instance(model: &VehicleModel, n: usize, m: usize, obstacles: usize, seed
         let centre = path[at] + offset;
         let required = rng.random_range(0.2..0.5) + 0.5;
         for k in 1..=n {
-            let p = path[k];
-            let diff = p - centre;
-            let dist = diff.norm();
-            let normal = if dist > 1e-9 {
-                diff / dist
-            } else {
-                Vector3::z()
-            };
-            let mut g = State::zeros();
-            g.fixed_rows_mut::<3>(0).copy_from(&normal);
-            qp.soft[k - 1][j] = SoftRow {
-                g,
-                h: required - dist + normal.dot(&p),
-            };
+            qp.soft[k - 1][j] = SoftRow::linearised_distance(&path[k], &centre, required);
         }
     }
     qp
