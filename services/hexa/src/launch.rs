@@ -43,7 +43,7 @@ impl StackSpec {
                 "--scenario".into(),
                 scenario,
                 "--clock".into(),
-                clock_name(self.clock).into(),
+                self.clock.flag_value(),
                 "--speed".into(),
                 self.speed.to_string(),
             ]),
@@ -53,14 +53,6 @@ impl StackSpec {
             v.extend(extra.iter().cloned());
         }
         v
-    }
-}
-
-/// The flag value of a clock.
-pub fn clock_name(c: Clock) -> &'static str {
-    match c {
-        Clock::Realtime => "realtime",
-        Clock::Lockstep => "lockstep",
     }
 }
 

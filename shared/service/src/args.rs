@@ -29,6 +29,15 @@ pub enum Clock {
     Lockstep,
 }
 
+impl Clock {
+    /// The flag value (`--clock realtime|lockstep`), as clap spells it.
+    pub fn flag_value(self) -> String {
+        use clap::ValueEnum;
+        self.to_possible_value()
+            .map_or_else(String::new, |v| v.get_name().to_string())
+    }
+}
+
 /// The service configuration file.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -107,5 +116,19 @@ impl ServiceArgs {
             anyhow::bail!("--speed must be in (0, 1000], got {}", self.speed);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clock_flag_values_are_claps() {
+        use clap::ValueEnum;
+        for c in Clock::value_variants() {
+            assert_eq!(Clock::from_str(&c.flag_value(), false), Ok(*c));
+        }
+        assert_eq!(Clock::Lockstep.flag_value(), "lockstep");
     }
 }
