@@ -16,9 +16,13 @@ pub struct SolveArgs {
     /// `reference` (N poses [x, y, z, psi] for k = 1..N), `obstacles` ([{position, velocity,
     /// radius}]), `settings` (NMPC settings, any subset).
     pub problem: PathBuf,
-    /// SQP iteration limit for "to convergence".
+    /// SQP iteration limit for "to convergence" (per side tried).
     #[arg(long, default_value_t = 100)]
     pub max_iterations: usize,
+    /// Other sides of the nearest obstacle to try (0..=3), each from its own warm start; the
+    /// cheapest plan is printed.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=3))]
+    pub sides: u8,
 }
 
 /// The problem file.
@@ -58,8 +62,12 @@ pub struct Answer {
     pub qp_iterations: u32,
     /// Objective of the plan.
     pub cost: f64,
-    /// Largest obstacle slack.
+    /// Largest clearance shortfall accepted (slack, or an obstacle without a slot).
     pub max_slack: f64,
+    /// Other sides tried, and whether the plan is one of them.
+    pub sides_tried: u32,
+    /// True when the plan passes the nearest obstacle on another side than the first guess.
+    pub side_switched: bool,
     /// Largest clearance shortfall of the plan \[m\].
     pub constraint_violation: f64,
     /// Nonlinear constraint residual at the last iterate.
@@ -83,8 +91,16 @@ pub fn solve(
     args: &SolveArgs,
 ) -> anyhow::Result<Answer> {
     let model = ModelFile::load(&base.join(&problem.model))?;
+    for (i, o) in problem.obstacles.iter().enumerate() {
+        o.check()
+            .map_err(|e| anyhow::anyhow!("obstacles[{i}].{e}"))?;
+    }
     let mut settings = problem.settings.clone().unwrap_or_default();
     settings.max_sqp_iterations = args.max_iterations;
+    settings.explore_sides = usize::from(args.sides);
+    settings
+        .validate()
+        .map_err(|e| anyhow::anyhow!("settings.{}: {}", e.field, e.reason))?;
     if settings.horizon != problem.reference.len() {
         bail!(
             "reference: {} poses given but settings.horizon is {}",
@@ -101,7 +117,9 @@ pub fn solve(
         reference: &reference,
         obstacles: &problem.obstacles,
     };
-    let result = nmpc.tick(&input, Deadline::IterationsOnly)?;
+    let result = nmpc
+        .tick(&input, Deadline::IterationsOnly)
+        .context("the problem cannot be solved")?;
     let tel = result.telemetry;
     let Some(plan) = nmpc.plan() else {
         bail!(
@@ -116,6 +134,8 @@ pub fn solve(
         qp_iterations: tel.qp_iterations,
         cost: tel.cost,
         max_slack: tel.max_slack,
+        sides_tried: tel.sides_tried,
+        side_switched: tel.side_switched,
         constraint_violation: tel.constraint_violation,
         primal_residual: tel.primal_residual,
         dual_residual: tel.dual_residual,
@@ -135,7 +155,8 @@ pub fn run(args: &SolveArgs) -> anyhow::Result<ExitCode> {
     let problem: Problem = serde_json::from_str(&text)
         .with_context(|| format!("problem file {}", args.problem.display()))?;
     let base = args.problem.parent().unwrap_or(std::path::Path::new("."));
-    let answer = solve(&problem, base, args)?;
+    let answer = solve(&problem, base, args)
+        .with_context(|| format!("problem file {}", args.problem.display()))?;
     println!("{}", serde_json::to_string_pretty(&answer)?);
     Ok(if answer.status == hexa_nmpc::TickOutcome::SolverFailure {
         ExitCode::FAILURE

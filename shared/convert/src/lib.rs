@@ -150,6 +150,10 @@ pub fn from_telemetry(m: &ControllerTelemetry) -> Option<Telemetry> {
         min_step: 1.0,
         obstacles_considered: m.obstacles_considered,
         obstacles_rejected: 0,
+        // Not carried by the wire message.
+        margin_m: f64::NAN,
+        sides_tried: 0,
+        side_switched: false,
     })
 }
 

@@ -1,9 +1,11 @@
 //! The NMPC: one tick of SQP on the multiple-shooting OCP, warm-started from the previous plan.
 //!
-//! A tick reads as the list of its steps: check the input, filter the state, warm-start,
-//! write the costs, choose the obstacles, then SQP iterations (solve the QP, line search,
-//! re-linearise, test convergence), then adopt the plan or fall back, and measure it. Each
+//! A tick reads as the list of its steps: check the input, filter the state (estimate, the
+//! disturbance, the margin), warm-start, write the costs, choose the obstacles, then SQP
+//! iterations (solve the QP, line search, re-choose the obstacles and re-linearise at the new
+//! iterate, test convergence), then adopt the plan or fall back, and measure it. Each
 //! step lives in its own module: [`transcription`](crate::transcription),
+//! [`margin`](crate::margin),
 //! [`obstacles`](crate::obstacles), [`globalisation`](crate::globalisation),
 //! [`convergence`](crate::convergence), [`plan_in_force`](crate::plan_in_force),
 //! [`fallback`](crate::fallback), [`evaluate`](crate::evaluate).
@@ -14,6 +16,7 @@ use crate::estimator::StateEstimator;
 use crate::evaluate;
 use crate::globalisation::{self, Merit};
 use crate::iterate::Iterate;
+use crate::margin::Margin;
 use crate::obstacles::{ObstacleConstraints, ObstacleEstimate};
 use crate::ocp_qp::{OcpQp, OcpQpDims, OcpQpSolution, QpBackend};
 use crate::outcome::{CommandMode, Telemetry, TickOutcome};
@@ -21,8 +24,9 @@ use crate::plan::Plan;
 use crate::plan_in_force::PlanInForce;
 use crate::riccati::RiccatiBackend;
 use crate::settings::{NmpcSettings, QpBackendKind, SettingsError};
+use crate::sides::Side;
 use crate::transcription;
-use hexa_model::{Input, NX, Rk4, State, VehicleModel};
+use hexa_model::{Disturbance, Input, NX, Rk4, State, VehicleModel};
 use nalgebra::Vector4;
 use std::time::Instant;
 
@@ -36,7 +40,9 @@ pub struct TickInput<'a> {
     pub time_s: f64,
     /// The measured (or estimated) state.
     pub state: State,
-    /// The command applied since the last tick (the rate limit starts from it).
+    /// The command applied since the last tick (the rate limit starts from it). A command
+    /// outside the input bounds is projected onto them first (the bound wins), so a command
+    /// rounded past its bound never makes the problem infeasible.
     pub last_command: Input,
     /// Reference poses at `time_s + k t_s`, k = 1..=N.
     pub reference: &'a [Pose],
@@ -80,7 +86,33 @@ pub enum TickError {
         /// What was given.
         got: usize,
     },
+    /// A value is finite but beyond the controller's working range (`±WORKING_RANGE`), where
+    /// squares and products of it overflow.
+    #[error(
+        "{field}[{index}] = {value:e} is beyond the controller's working range ±{WORKING_RANGE:e}"
+    )]
+    OutOfRange {
+        /// `state`, `last_command` or `reference`.
+        field: &'static str,
+        /// The component (for `reference`, `4 k + i` of pose `k`).
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The model's prediction from the state overflowed within the horizon.
+    #[error(
+        "the model's prediction from this state is not finite at stage {stage} of the horizon \
+         (an unstable model at this sample time, or a state far outside its range)"
+    )]
+    PredictionDiverged {
+        /// The first stage whose predicted state is not finite.
+        stage: usize,
+    },
 }
+
+/// The largest magnitude the controller accepts in a state, a command or a reference: far
+/// beyond any vehicle (m, m/s, rad), far below where `x²` overflows.
+pub const WORKING_RANGE: f64 = 1e6;
 
 /// Why a controller could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -102,8 +134,18 @@ pub struct Nmpc {
     /// The current SQP iterate, and scratch for the line search's trial points.
     guess: Iterate,
     trial: Iterate,
+    /// The best iterate so far while other sides are tried, and the path they start from.
+    best: Iterate,
+    origin: Iterate,
+    /// The plan a candidate iterate makes (scratch for comparing sides).
+    candidate: Plan,
+    /// The side tried first next tick.
+    next_side: usize,
     previous: PreviousJacobians,
     obstacles: ObstacleConstraints,
+    /// The disturbance the estimator infers, carried by this tick's prediction.
+    disturbance: Disturbance,
+    margin: Margin,
     ref_pose: Vec<Pose>,
     in_force: PlanInForce,
 }
@@ -146,7 +188,13 @@ impl Nmpc {
             estimator: StateEstimator::new(settings.estimator),
             guess: Iterate::zeros(n, m),
             trial: Iterate::zeros(n, m),
+            best: Iterate::zeros(n, m),
+            origin: Iterate::zeros(n, m),
+            candidate: Plan::zeros(n),
+            next_side: 0,
             obstacles: ObstacleConstraints::new(n, m),
+            disturbance: Disturbance::zeros(),
+            margin: Margin::new(settings.margin, n, settings.sample_time_s),
             ref_pose: vec![Pose::zeros(); n + 1],
             in_force: PlanInForce::none(n),
             model,
@@ -179,6 +227,7 @@ impl Nmpc {
     pub fn reset(&mut self) {
         self.in_force.reset();
         self.estimator.reset();
+        self.margin.reset();
     }
 
     /// Runs one tick.
@@ -196,29 +245,53 @@ impl Nmpc {
             &self.settings,
             &self.model,
             &self.rk,
+            &self.disturbance,
         );
+        if let Some(stage) = self
+            .guess
+            .x
+            .iter()
+            .position(|x| !x.iter().all(|v| v.is_finite()))
+        {
+            self.in_force.reset();
+            return Err(TickError::PredictionDiverged { stage });
+        }
         transcription::write_costs(&mut self.qp, &self.settings, input, &mut self.ref_pose);
         let rejected = input.obstacles.iter().filter(|o| !o.is_valid()).count() as u32;
-        self.obstacles.choose(
-            input.obstacles,
-            &self.guess.x,
-            input.time_s,
-            self.settings.sample_time_s,
-            |radius| self.settings.required_distance(radius),
-        );
+        self.obstacles.clear();
+        self.choose_obstacles(input);
         self.obstacles
             .initial_slacks(&self.guess.x, &mut self.guess.s);
         let mut telemetry = Telemetry {
             obstacles_considered: self.obstacles.len() as u32,
             obstacles_rejected: rejected,
+            margin_m: self.margin.stages()[1],
             ..Telemetry::before_solve()
         };
         self.linearise();
-        let have_iterate = self.sqp(deadline, started, &mut telemetry);
+        let mut have_iterate = self.sqp(input, deadline, started, &mut telemetry);
+        if have_iterate {
+            self.try_other_sides(input, deadline, started, &mut telemetry);
+        } else if self.settings.explore_sides > 0 {
+            // No plan from the warm start: a cold start on another side may still give one.
+            have_iterate = self.try_other_sides(input, deadline, started, &mut telemetry);
+        }
         let command = if have_iterate {
             telemetry.mode = CommandMode::Tracking;
-            self.in_force
-                .adopt(&self.guess.u, input, &self.settings, &self.model, &self.rk)
+            let command = self.in_force.adopt(
+                &self.guess.u,
+                input,
+                &self.settings,
+                &self.model,
+                &self.rk,
+                &self.disturbance,
+            );
+            let plan = &self.in_force.plan;
+            self.margin.remember(
+                plan.t0_s,
+                plan.x.iter().map(|x| x.fixed_rows::<3>(0).into_owned()),
+            );
+            command
         } else {
             telemetry.outcome = TickOutcome::SolverFailure;
             let (command, mode) = self.in_force.fallback(input, &self.settings);
@@ -226,14 +299,123 @@ impl Nmpc {
             command
         };
         if have_iterate {
-            let figures =
-                evaluate::evaluate(&self.in_force.plan, &self.ref_pose, input, &self.settings);
+            let figures = evaluate::evaluate(
+                &self.in_force.plan,
+                &self.ref_pose,
+                input,
+                &self.settings,
+                self.margin.stages(),
+            );
             telemetry.cost = figures.cost;
             telemetry.constraint_violation = figures.constraint_violation;
             telemetry.min_predicted_clearance = figures.min_clearance;
+            // A shortfall without a slack (an obstacle that held no slot) is a slack too.
+            telemetry.max_slack = telemetry.max_slack.max(figures.constraint_violation);
         }
         telemetry.solve_time_s = started.elapsed().as_secs_f64();
         Ok(TickResult { command, telemetry })
+    }
+
+    /// Tries `explore_sides` other sides of the obstacle the current iterate passes closest
+    /// ([`sides`](crate::sides)), each from its own warm start with the SQP's iteration limit,
+    /// and leaves the cheapest iterate on the nonlinear problem in the guess. True when the
+    /// guess holds an iterate (the one it held, or another side's).
+    fn try_other_sides(
+        &mut self,
+        input: &TickInput<'_>,
+        deadline: Deadline,
+        started: Instant,
+        telemetry: &mut Telemetry,
+    ) -> bool {
+        let had_iterate = telemetry.outcome != TickOutcome::SolverFailure;
+        let Some(slot) = self.obstacles.closest_slot(&self.guess.x) else {
+            return had_iterate;
+        };
+        if deadline == Deadline::WallClock
+            && started.elapsed().as_secs_f64() * 2.0 > self.settings.max_solve_time_s
+        {
+            return had_iterate;
+        }
+        self.best.clone_from(&self.guess);
+        let mut best_cost = if had_iterate {
+            self.candidate_cost(input)
+        } else {
+            f64::INFINITY
+        };
+        let mut best_telemetry = *telemetry;
+        // The path the sides are taken from: the iterate of the warm start.
+        self.origin.clone_from(&self.guess);
+        for i in 0..self.settings.explore_sides {
+            let side = Side::ALL[(self.next_side + i) % Side::ALL.len()];
+            self.guess.clone_from(&self.origin);
+            self.obstacles.move_to_side(slot, side, &mut self.guess.x);
+            self.guess.x[0] = input.state;
+            self.obstacles.clear();
+            self.choose_obstacles(input);
+            self.obstacles
+                .initial_slacks(&self.guess.x, &mut self.guess.s);
+            self.linearise();
+            let mut side_telemetry = Telemetry {
+                outcome: TickOutcome::SolverFailure,
+                max_slack: 0.0,
+                min_step: 1.0,
+                ..*telemetry
+            };
+            side_telemetry.sides_tried += 1;
+            let solved = self.sqp(input, deadline, started, &mut side_telemetry);
+            telemetry.sqp_iterations = side_telemetry.sqp_iterations;
+            telemetry.qp_iterations = side_telemetry.qp_iterations;
+            telemetry.qp_failures = side_telemetry.qp_failures;
+            telemetry.sides_tried = side_telemetry.sides_tried;
+            if solved {
+                let cost = self.candidate_cost(input);
+                // Another side must be cheaper by more than rounding to be taken.
+                if cost < best_cost * (1.0 - 1e-6) {
+                    best_cost = cost;
+                    self.best.clone_from(&self.guess);
+                    best_telemetry = Telemetry {
+                        side_switched: true,
+                        ..side_telemetry
+                    };
+                }
+            }
+        }
+        self.next_side = (self.next_side + self.settings.explore_sides) % Side::ALL.len();
+        let counters = *telemetry;
+        *telemetry = Telemetry {
+            sqp_iterations: counters.sqp_iterations,
+            qp_iterations: counters.qp_iterations,
+            qp_failures: counters.qp_failures,
+            sides_tried: counters.sides_tried,
+            ..best_telemetry
+        };
+        std::mem::swap(&mut self.guess, &mut self.best);
+        best_cost.is_finite()
+    }
+
+    /// The cost on the nonlinear problem of the plan the guess's inputs make (projected onto
+    /// the bounds and rates, rolled out from the tick's state with the disturbance).
+    fn candidate_cost(&mut self, input: &TickInput<'_>) -> f64 {
+        let plan = &mut self.candidate;
+        plan.t0_s = input.time_s;
+        plan.u.copy_from_slice(&self.guess.u);
+        crate::plan::project_inputs(
+            &mut plan.u,
+            &input.last_command,
+            &self.settings.input_max(),
+            &self.settings.input_rate_max(),
+        );
+        plan.disturbance = self.disturbance;
+        plan.x[0] = input.state;
+        plan.roll_out(&self.model, &self.rk);
+        evaluate::evaluate(
+            plan,
+            &self.ref_pose,
+            input,
+            &self.settings,
+            self.margin.stages(),
+        )
+        .cost
     }
 
     /// Refuses what no tick can be attempted on.
@@ -251,22 +433,61 @@ impl Nmpc {
                 got: input.reference.len(),
             });
         }
+        let in_range = |field: &'static str, values: &mut dyn Iterator<Item = f64>| match values
+            .enumerate()
+            .find(|(_, v)| v.abs() > WORKING_RANGE)
+        {
+            Some((index, value)) => Err(TickError::OutOfRange {
+                field,
+                index,
+                value,
+            }),
+            None => Ok(()),
+        };
+        in_range("state", &mut input.state.iter().copied())?;
+        in_range("last_command", &mut input.last_command.iter().copied())?;
+        in_range("reference", &mut input.reference.iter().flatten().copied())?;
         Ok(())
     }
 
-    /// The input with the measured state replaced by the estimator's.
+    /// The input with the last command projected onto the bounds and the measured state
+    /// replaced by the estimator's; also takes the estimated disturbance and sets the tick's
+    /// margins.
     fn filter<'a>(&mut self, input: &TickInput<'a>) -> TickInput<'a> {
+        let u_max = self.settings.input_max();
+        let last_command = input.last_command.zip_map(&u_max, |u, m| u.clamp(-m, m));
         let estimate = self.estimator.update(
             &self.model,
             &self.rk,
             input.time_s,
             &input.state,
-            &input.last_command,
+            &last_command,
+        );
+        self.disturbance = self.estimator.disturbance();
+        self.margin.update(
+            input.time_s,
+            &estimate.fixed_rows::<3>(0).into_owned(),
+            self.estimator.position_std(),
+            self.settings.safety_margin_m,
         );
         TickInput {
             state: estimate,
+            last_command,
             ..*input
         }
+    }
+
+    /// Gives the obstacle slots at the current iterate; true when the set changed.
+    fn choose_obstacles(&mut self, input: &TickInput<'_>) -> bool {
+        let margins = self.margin.stages();
+        let r_safe = self.settings.safety_radius_m;
+        self.obstacles.choose(
+            input.obstacles,
+            &self.guess.x,
+            input.time_s,
+            self.settings.sample_time_s,
+            |radius, k| radius + r_safe + margins[k],
+        )
     }
 
     /// Linearises the dynamics and the obstacle rows at the current iterate; returns the
@@ -276,6 +497,7 @@ impl Nmpc {
             &mut self.qp,
             &self.model,
             &self.rk,
+            &self.disturbance,
             &self.guess.x,
             &self.guess.u,
         );
@@ -286,7 +508,13 @@ impl Nmpc {
 
     /// The SQP iterations of a tick, from the QP linearised at the warm start; true when at
     /// least one QP gave an iterate (the guess then holds the last one).
-    fn sqp(&mut self, deadline: Deadline, started: Instant, telemetry: &mut Telemetry) -> bool {
+    fn sqp(
+        &mut self,
+        input: &TickInput<'_>,
+        deadline: Deadline,
+        started: Instant,
+        telemetry: &mut Telemetry,
+    ) -> bool {
         let mut have_iterate = false;
         let mut last_qp_time = 0.0;
         for iter in 0..self.settings.max_sqp_iterations {
@@ -316,6 +544,7 @@ impl Nmpc {
             let merit = Merit {
                 model: &self.model,
                 rk: &self.rk,
+                disturbance: &self.disturbance,
                 qp: &self.qp,
                 obstacles: &self.obstacles,
             };
@@ -323,19 +552,27 @@ impl Nmpc {
                 globalisation::line_search(&merit, &self.sol, &mut self.guess, &mut self.trial);
             telemetry.min_step = telemetry.min_step.min(alpha);
             self.previous.keep(&mut self.qp);
+            let slots_changed = self.choose_obstacles(input);
+            if slots_changed {
+                self.obstacles
+                    .refresh_slacks(&self.guess.x, &mut self.guess.s);
+                telemetry.obstacles_considered = self.obstacles.len() as u32;
+            }
             let defect = self.linearise();
             let residuals = Residuals {
-                primal: defect.max(
-                    self.obstacles
-                        .shortfall_beyond_slack(&self.guess.x, &self.guess.s),
-                ),
+                primal: defect
+                    .max(
+                        self.obstacles
+                            .shortfall_beyond_slack(&self.guess.x, &self.guess.s),
+                    )
+                    .max(self.obstacles.unslotted_shortfall()),
                 dual: self
                     .previous
                     .dual_residual(&self.qp, &self.sol, &self.obstacles),
             };
             telemetry.primal_residual = residuals.primal;
             telemetry.dual_residual = residuals.dual;
-            if convergence::converged(alpha, residuals, &self.sol, &self.settings) {
+            if convergence::converged(alpha, residuals, slots_changed, &self.sol, &self.settings) {
                 telemetry.outcome = TickOutcome::Converged;
                 break;
             }

@@ -5,7 +5,13 @@
 //!   ≤ `primal_tolerance`;
 //! * dual: the QP's stationarity holds with the Jacobians it was built from, so the
 //!   nonlinear problem's Lagrangian gradient at the new iterate is `‖(J_old − J_new)ᵀ y‖∞`,
-//!   tested against `dual_tolerance · max(1, ‖y‖∞)` (IPOPT's `s_d` scaling);
+//!   tested against `dual_tolerance · s_d` with IPOPT's scaling
+//!   `s_d = max(s_max, ‖y‖₁ / m) / s_max`, `s_max = 100`: the *mean* multiplier, so the few
+//!   multipliers an active slack pins at the penalty weight cannot stretch the test (a
+//!   scaling by `‖y‖∞` let residuals of 6–9 pass as converged once a slack was active);
+//! * the obstacles in the slots did not change at the new iterate (else the QP solved was
+//!   not this iterate's), and the ones without a slot are cleared there (in the primal
+//!   residual);
 //! * and the step was a full one (only then does the QP's stationarity carry over).
 
 use crate::obstacles::ObstacleConstraints;
@@ -79,16 +85,22 @@ pub(crate) struct Residuals {
     pub dual: f64,
 }
 
+/// IPOPT's `s_max`.
+const S_MAX: f64 = 100.0;
+
 /// True when the iterate reached by a step of length `alpha` with these residuals solves the
-/// nonlinear problem to the settings' tolerances.
+/// nonlinear problem to the settings' tolerances (`slots_changed`: the slots were re-given
+/// at the new iterate).
 pub(crate) fn converged(
     alpha: f64,
     r: Residuals,
+    slots_changed: bool,
     sol: &OcpQpSolution,
     settings: &NmpcSettings,
 ) -> bool {
-    let dual_scale = sol.largest_multiplier().max(1.0);
+    let dual_scale = sol.mean_multiplier().max(S_MAX) / S_MAX;
     alpha == 1.0
+        && !slots_changed
         && r.primal <= settings.primal_tolerance
         && r.dual <= settings.dual_tolerance * dual_scale
 }

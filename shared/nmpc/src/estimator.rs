@@ -1,14 +1,25 @@
 //! An extended Kalman filter on the controller's own model, cleaning the measured state
-//! before the NMPC sees it.
+//! before the NMPC sees it and estimating what the model gets wrong.
 //!
-//! Predict with the applied command over one sample: `x⁻ = F(x̂, u)`, `P⁻ = A P Aᵀ + Q`
-//! (`A = ∂F/∂x`, the exact RK4 Jacobian). Update with the full-state measurement `z`:
-//! `K = P⁻ (P⁻ + R)⁻¹`, `x̂ = x⁻ + K (z − x⁻)` (yaw residual wrapped), `P = (I − K) P⁻`.
-//! `Q` and `R` are diagonal, given as standard deviations per state group. A measurement more
-//! than `gate_sigma` standard deviations off re-initialises the filter on it (a reset or a
-//! teleport is believed rather than averaged away).
+//! The filter's state is `[x; d]`: the vehicle's 8 states and a body-frame acceleration
+//! disturbance `d` (4, on `μ̇`) modelled as a random walk — the offset-free form: wind, drag
+//! and a wrong gain show up as a slowly varying `d`, which the NMPC's prediction then carries.
+//! Predict with the applied command over one sample: `x⁻ = F(x̂, u, d̂)`, `d⁻ = d̂`,
+//! `P⁻ = Φ P Φᵀ + Q` with `Φ = [[∂F/∂x, ∂F/∂d], [0, I]]` (`∂F/∂x` the exact RK4 Jacobian,
+//! `∂F/∂d` by a forward difference). Update with the full-state measurement `z`:
+//! `K = P⁻Hᵀ (H P⁻ Hᵀ + R)⁻¹`, `[x̂; d̂] = [x⁻; d⁻] + K (z − x⁻)` (yaw residual wrapped),
+//! Joseph form for `P`. `Q` and `R` are diagonal, given as standard deviations per state group.
+//! A measurement more than `gate_sigma` standard deviations off re-initialises the filter on
+//! it (a reset or a teleport is believed rather than averaged away).
+//!
+//! **Noise actually seen.** Besides the filter, the innovations' mean square per state is
+//! tracked over `noise_window` samples; `E[ν²] − P⁻` is the measurement noise variance the
+//! sensor shows, and [`StateEstimator::position_std`] scales the filter's position standard
+//! deviation by how it compares with the configured `R` (so a clean sensor gives a small
+//! figure even under a noisy-sensor `R`). The NMPC's safety margin reads it.
 
-use hexa_model::{Disturbance, Input, Rk4, State, StateJacobian, VehicleModel, wrap_angle};
+use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel, wrap_angle};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 /// Standard deviations per state group.
@@ -58,6 +69,11 @@ pub struct EstimatorSettings {
     pub process_std: GroupStd,
     /// Innovation gate in standard deviations; beyond it the filter restarts on the measurement.
     pub gate_sigma: f64,
+    /// Random-walk standard deviation per sample of the estimated disturbance `d` on
+    /// `[μ̇_l, μ̇_m, μ̇_n, ω̇]` \[m/s², rad/s²\]; 0 turns the disturbance estimate off.
+    pub disturbance_std: f64,
+    /// Samples over which the innovations' mean square is averaged (the noise actually seen).
+    pub noise_window: f64,
 }
 
 impl Default for EstimatorSettings {
@@ -77,6 +93,8 @@ impl Default for EstimatorSettings {
                 yaw_rate: 0.01,
             },
             gate_sigma: 20.0,
+            disturbance_std: 0.01,
+            noise_window: 100.0,
         }
     }
 }
@@ -93,18 +111,35 @@ impl EstimatorSettings {
         if !(self.gate_sigma.is_finite() && self.gate_sigma > 0.0) {
             return Err(("estimator.gate_sigma", "must be finite and > 0".into()));
         }
+        if !(self.disturbance_std.is_finite() && self.disturbance_std >= 0.0) {
+            return Err(("estimator.disturbance_std", "must be finite and ≥ 0".into()));
+        }
+        if !(self.noise_window.is_finite() && self.noise_window >= 1.0) {
+            return Err(("estimator.noise_window", "must be finite and ≥ 1".into()));
+        }
         Ok(())
     }
 }
+
+/// States of the filter: the vehicle's 8 and the disturbance's 4.
+const NA: usize = 12;
+type Augmented = SVector<f64, NA>;
+type Covariance = SMatrix<f64, NA, NA>;
+type Gain = SMatrix<f64, NA, 8>;
 
 /// The filter.
 #[derive(Debug, Clone)]
 pub struct StateEstimator {
     settings: EstimatorSettings,
-    q: State,
+    q: Augmented,
     r: State,
     x: State,
-    p: StateJacobian,
+    d: Disturbance,
+    p: Covariance,
+    /// Mean square of the innovations (per state), over `noise_window` samples.
+    innovation_ms: State,
+    /// `P⁻` of the last update (per state).
+    prior_var: State,
     t_s: f64,
     initialised: bool,
 }
@@ -112,12 +147,18 @@ pub struct StateEstimator {
 impl StateEstimator {
     /// A filter that initialises on its first measurement.
     pub fn new(settings: EstimatorSettings) -> Self {
+        let q8 = settings.process_std.variances();
+        let dq = settings.disturbance_std * settings.disturbance_std;
+        let r = settings.measurement_std.variances();
         Self {
-            q: settings.process_std.variances(),
-            r: settings.measurement_std.variances(),
+            q: Augmented::from_fn(|i, _| if i < 8 { q8[i] } else { dq }),
+            r,
             settings,
             x: State::zeros(),
-            p: StateJacobian::identity(),
+            d: Disturbance::zeros(),
+            p: Covariance::identity(),
+            innovation_ms: r,
+            prior_var: State::zeros(),
             t_s: 0.0,
             initialised: false,
         }
@@ -126,6 +167,32 @@ impl StateEstimator {
     /// Forgets the estimate.
     pub fn reset(&mut self) {
         self.initialised = false;
+    }
+
+    /// The estimated disturbance `d` on `μ̇` (zero while it is not estimated).
+    pub fn disturbance(&self) -> Disturbance {
+        if self.settings.enabled {
+            self.d
+        } else {
+            Disturbance::zeros()
+        }
+    }
+
+    /// Standard deviation of the position estimate \[m\]: the filter's largest position
+    /// standard deviation times `√(min(1, R̂/R))`, `R̂ = E[ν²] − P⁻` the noise the sensor
+    /// shows over the window against the configured `R` (worst axis). Without the filter, the
+    /// noise seen on the raw measurement is not known: the configured `R` is used.
+    pub fn position_std(&self) -> f64 {
+        if !self.settings.enabled || !self.initialised {
+            return self.settings.measurement_std.position;
+        }
+        let mut worst: f64 = 0.0;
+        for i in 0..3 {
+            let seen = (self.innovation_ms[i] - self.prior_var[i]).max(0.0);
+            let ratio = (seen / self.r[i]).min(1.0);
+            worst = worst.max(self.p[(i, i)].max(0.0) * ratio);
+        }
+        worst.sqrt()
     }
 
     /// Fuses the measurement `z` taken at `t_s`, given the command `u` applied since the last
@@ -146,16 +213,28 @@ impl StateEstimator {
             return self.restart(t_s, z);
         }
         // Predict (once per elapsed sample, with the same held command).
-        let d = Disturbance::zeros();
+        let estimate_d = self.settings.disturbance_std > 0.0;
         for _ in 0..samples as usize {
-            let (next, j) = rk.step_with_jacobians(model, &self.x, u, &d);
+            let (next, j) = rk.step_with_jacobians(model, &self.x, u, &self.d);
+            let mut phi = Covariance::identity();
+            phi.fixed_view_mut::<8, 8>(0, 0).copy_from(&j.a);
+            if estimate_d {
+                for c in 0..4 {
+                    let h = 1e-4;
+                    let mut dh = self.d;
+                    dh[c] += h;
+                    let col = (rk.step(model, &self.x, u, &dh) - next) / h;
+                    phi.fixed_view_mut::<8, 1>(0, 8 + c).copy_from(&col);
+                }
+            }
             self.x = next;
-            self.p = j.a * self.p * j.a.transpose() + StateJacobian::from_diagonal(&self.q);
+            self.p = phi * self.p * phi.transpose() + Covariance::from_diagonal(&self.q);
         }
         // Update.
         let mut innovation = z - self.x;
         innovation[3] = wrap_angle(innovation[3]);
-        let s = self.p + StateJacobian::from_diagonal(&self.r);
+        let p_xx = self.p.fixed_view::<8, 8>(0, 0).into_owned();
+        let s = p_xx + SMatrix::<f64, 8, 8>::from_diagonal(&self.r);
         let Some(s_inv) = s.try_inverse() else {
             return self.restart(t_s, z);
         };
@@ -163,14 +242,27 @@ impl StateEstimator {
         if !nis.is_finite() || nis.sqrt() > self.settings.gate_sigma * (8f64).sqrt() {
             return self.restart(t_s, z);
         }
-        let k = self.p * s_inv;
-        self.x += k * innovation;
-        let i_k = StateJacobian::identity() - k;
-        // Joseph form keeps P symmetric and positive definite.
-        self.p = i_k * self.p * i_k.transpose()
-            + k * StateJacobian::from_diagonal(&self.r) * k.transpose();
+        let beta = 1.0 / self.settings.noise_window;
+        for i in 0..8 {
+            self.innovation_ms[i] += beta * (innovation[i] * innovation[i] - self.innovation_ms[i]);
+            self.prior_var[i] = p_xx[(i, i)];
+        }
+        let p_xz = self.p.fixed_view::<NA, 8>(0, 0).into_owned();
+        let mut k: Gain = p_xz * s_inv;
+        if !estimate_d {
+            k.fixed_rows_mut::<4>(8).fill(0.0);
+        }
+        let correction = k * innovation;
+        self.x += correction.fixed_rows::<8>(0);
+        self.d += correction.fixed_rows::<4>(8);
+        // Joseph form keeps P symmetric and positive definite: (I − KH) P (I − KH)ᵀ + K R Kᵀ.
+        let mut i_kh = Covariance::identity();
+        let mut kh = i_kh.fixed_view_mut::<NA, 8>(0, 0);
+        kh -= &k;
+        self.p = i_kh * self.p * i_kh.transpose()
+            + k * SMatrix::<f64, 8, 8>::from_diagonal(&self.r) * k.transpose();
         self.t_s = t_s;
-        if self.x.iter().all(|v| v.is_finite()) {
+        if self.x.iter().chain(self.d.iter()).all(|v| v.is_finite()) {
             self.x
         } else {
             self.restart(t_s, z)
@@ -179,7 +271,14 @@ impl StateEstimator {
 
     fn restart(&mut self, t_s: f64, z: &State) -> State {
         self.x = *z;
-        self.p = StateJacobian::from_diagonal(&self.r);
+        self.d = Disturbance::zeros();
+        let q_d = self.q.fixed_rows::<4>(8).into_owned();
+        self.p = Covariance::from_fn(|i, j| match (i == j, i < 8) {
+            (false, _) => 0.0,
+            (true, true) => self.r[i],
+            // A disturbance of a few random-walk steps' size is plausible at first.
+            (true, false) => 100.0 * q_d[i - 8],
+        });
         self.t_s = t_s;
         self.initialised = true;
         *z

@@ -19,6 +19,7 @@ use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
 pub(crate) struct Merit<'a> {
     pub model: &'a VehicleModel,
     pub rk: &'a Rk4,
+    pub disturbance: &'a Disturbance,
     pub qp: &'a OcpQp,
     pub obstacles: &'a ObstacleConstraints,
 }
@@ -39,10 +40,9 @@ impl Merit<'_> {
 
     /// `φ(z)` with penalty `nu`.
     fn value(&self, z: &Iterate, nu: f64) -> f64 {
-        let d = Disturbance::zeros();
         let mut violation = 0.0;
         for k in 0..z.u.len() {
-            let next = self.rk.step(self.model, &z.x[k], &z.u[k], &d);
+            let next = self.rk.step(self.model, &z.x[k], &z.u[k], self.disturbance);
             violation += (next - z.x[k + 1]).lp_norm(1);
         }
         let violation = self.obstacles.add_violation(&z.x, &z.s, violation);

@@ -6,11 +6,14 @@
 //! min  Σₖ₌₁ᴺ⁻¹ ½‖η_ref,k − ηₖ‖²_Q + ½‖η_ref,N − η_N‖²_{Q_T} + Σₖ₌₀ᴺ⁻¹ ½‖uₖ‖²_{Q_u} + ρ Σ sₖⱼ
 //! s.t. x₀ = x̂,  xₖ₊₁ = F(xₖ, uₖ)                       (RK4 of the model)
 //!      |uₖ| ≤ u_max,  |uₖ − uₖ₋₁| ≤ du_max,  u₋₁ = last applied command
-//!      ‖pₖ − oⱼ(tₖ)‖ ≥ rⱼ + r_safe + margin − sₖⱼ,  sₖⱼ ≥ 0   (k = 1..N)
+//!      ‖pₖ − oⱼ(tₖ)‖ ≥ rⱼ + r_safe + mₖ + σⱼₖ − sₖⱼ,  sₖⱼ ≥ 0   (k = 1..N)
 //! ```
 //! with the **true distance** (not the paper's squared one), obstacles `oⱼ(t)` extrapolated
 //! from their measured velocity, and an exact L1 penalty `ρ` on the slacks so every QP is
-//! feasible (the hard-constrained problem is not, under noise).
+//! feasible (the hard-constrained problem is not, under noise). `F` carries the disturbance
+//! the estimator infers (offset-free prediction, [`estimator`]); the margin `mₖ` is derived
+//! each tick from the noise seen and the recent prediction residuals ([`margin`]), `σⱼₖ` is the
+//! chord between samples ([`obstacles`]).
 //!
 //! **SQP.** Each iteration linearises the dynamics (exact RK4 Jacobians) and the distance
 //! constraints at the current iterate, solves the QP ([`ocp_qp`]) and takes a step towards its solution, backtracked on an
@@ -37,6 +40,7 @@ mod evaluate;
 mod fallback;
 mod globalisation;
 mod iterate;
+pub mod margin;
 pub mod obstacles;
 pub mod ocp_qp;
 mod outcome;
@@ -44,12 +48,16 @@ mod plan;
 mod plan_in_force;
 mod riccati;
 mod settings;
+mod sides;
 mod transcription;
 
 pub use clarabel_backend::ClarabelBackend;
-pub use controller::{BuildError, Deadline, Nmpc, Pose, TickError, TickInput, TickResult};
+pub use controller::{
+    BuildError, Deadline, Nmpc, Pose, TickError, TickInput, TickResult, WORKING_RANGE,
+};
 pub use estimator::{EstimatorSettings, GroupStd, StateEstimator};
-pub use obstacles::ObstacleEstimate;
+pub use margin::MarginSettings;
+pub use obstacles::{ObstacleError, ObstacleEstimate};
 pub use outcome::{CommandMode, Telemetry, TickOutcome};
 pub use plan::{Plan, project_inputs};
 pub use riccati::RiccatiBackend;

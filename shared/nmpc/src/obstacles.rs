@@ -2,8 +2,13 @@
 //! which ones get the QP's fixed number of slots, and the constraints they make.
 //!
 //! For the obstacle in slot `j` with predicted centre `cⱼ(tₖ)` and required distance
-//! `rⱼ = radius + r_safe + margin`, stage `k` (1..N) carries the soft constraint
-//! `‖pₖ − cⱼ(tₖ)‖ ≥ rⱼ − sₖⱼ`, `sₖⱼ ≥ 0`. [`ObstacleConstraints`] holds the chosen slots and
+//! `rⱼₖ = Rⱼₖ + σ(Rⱼₖ, Lⱼₖ)`, `Rⱼₖ = radius + r_safe + mₖ` (`mₖ` the stage's margin, see
+//! [`margin`](crate::margin)), stage `k` (1..N) carries the soft constraint
+//! `‖pₖ − cⱼ(tₖ)‖ ≥ rⱼₖ − sₖⱼ`, `sₖⱼ ≥ 0`. The chord term `σ(R, L) = R − √(R² − L²/4)` is
+//! how far a straight segment of length `L` between two points at distance `R` from the
+//! centre dips inside: `Lⱼₖ` is the longer of the two segments of the relative path
+//! `pₖ − cⱼ(tₖ)` that meet at stage `k`, taken from the path the slots were chosen on, so
+//! the motion between samples cannot cut through the sphere either. [`ObstacleConstraints`] holds the chosen slots and
 //! their predicted centres for one tick, and is the one place that measures `‖pₖ − cⱼ(tₖ)‖`:
 //! for the linearised QP rows, the initial slacks, the merit function's shortfalls and the
 //! primal residual alike.
@@ -41,15 +46,67 @@ impl ObstacleEstimate {
         Vector3::from(self.position) + Vector3::from(self.velocity) * dt
     }
 
-    /// True when every number is finite and the radius is not negative.
+    /// True when every number is finite and within the working range, and the radius is not
+    /// negative ([`check`](Self::check) says which is not).
     pub fn is_valid(&self) -> bool {
-        self.position
-            .iter()
-            .chain(&self.velocity)
-            .chain([&self.radius])
-            .all(|v| v.is_finite())
-            && self.radius >= 0.0
-            && self.stamp_s.is_none_or(f64::is_finite)
+        self.check().is_ok()
+    }
+
+    /// The first field that makes the obstacle unusable.
+    pub fn check(&self) -> Result<(), ObstacleError> {
+        let range = crate::controller::WORKING_RANGE;
+        let bad = |v: &f64| !(v.is_finite() && v.abs() <= range);
+        if let Some(i) = self.position.iter().position(bad) {
+            return Err(ObstacleError::new("position", i, self.position[i]));
+        }
+        if let Some(i) = self.velocity.iter().position(bad) {
+            return Err(ObstacleError::new("velocity", i, self.velocity[i]));
+        }
+        if bad(&self.radius) || self.radius < 0.0 {
+            return Err(ObstacleError::new("radius", 0, self.radius));
+        }
+        if let Some(t) = self.stamp_s.filter(|t| !t.is_finite()) {
+            return Err(ObstacleError::new("stamp_s", 0, t));
+        }
+        Ok(())
+    }
+}
+
+/// Why an obstacle cannot be used: the field (and component) and its value.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{field}{} = {value}: {}", component(*.field, *.index), requirement(*.field))]
+pub struct ObstacleError {
+    /// `position`, `velocity`, `radius` or `stamp_s`.
+    pub field: &'static str,
+    /// The component of a vector field.
+    pub index: usize,
+    /// The value refused.
+    pub value: f64,
+}
+
+impl ObstacleError {
+    fn new(field: &'static str, index: usize, value: f64) -> Self {
+        Self {
+            field,
+            index,
+            value,
+        }
+    }
+}
+
+fn component(field: &str, index: usize) -> String {
+    if matches!(field, "position" | "velocity") {
+        format!("[{index}]")
+    } else {
+        String::new()
+    }
+}
+
+fn requirement(field: &str) -> &'static str {
+    match field {
+        "radius" => "must be finite and ≥ 0",
+        "stamp_s" => "must be finite",
+        _ => "must be finite and within ±1e6",
     }
 }
 
@@ -82,6 +139,18 @@ pub fn select_nearest(
     chosen.extend(scratch.iter().take(slots).map(|&(_, i)| i));
 }
 
+/// `R − √(R² − h²)`: how far inside a sphere of radius `R` the middle of a chord of half
+/// length `h` lies (`R` when the chord is longer than the diameter).
+fn chord_dip(r: f64, half: f64) -> f64 {
+    if r <= 0.0 {
+        0.0
+    } else if half >= r {
+        r
+    } else {
+        r - (r * r - half * half).sqrt()
+    }
+}
+
 /// The position `p = x[0..3]` of a state.
 fn position(x: &State) -> Vector3<f64> {
     x.fixed_rows::<3>(0).into_owned()
@@ -94,9 +163,15 @@ fn position(x: &State) -> Vector3<f64> {
 pub(crate) struct ObstacleConstraints {
     slots: usize,
     chosen: Vec<usize>,
-    required: Vec<f64>,
+    /// `rⱼₖ`, index `[j][k]`.
+    required: Vec<Vec<f64>>,
     centres: Vec<Vec<Vector3<f64>>>,
+    /// The slots' obstacles before the last change.
+    previous: Vec<usize>,
+    unslotted_shortfall: f64,
     // Scratch for the choice.
+    nearest: Vec<usize>,
+    arranged: Vec<Option<usize>>,
     path: Vec<Vector3<f64>>,
     times: Vec<f64>,
     scratch: Vec<(f64, usize)>,
@@ -108,29 +183,39 @@ impl ObstacleConstraints {
         Self {
             slots,
             chosen: Vec::with_capacity(slots),
-            required: vec![0.0; slots],
+            required: vec![vec![0.0; n + 1]; slots],
             centres: vec![vec![Vector3::zeros(); n + 1]; slots],
+            previous: Vec::with_capacity(slots),
+            unslotted_shortfall: 0.0,
+            nearest: Vec::with_capacity(slots),
+            arranged: Vec::with_capacity(slots),
             path: vec![Vector3::zeros(); n + 1],
             times: vec![0.0; n + 1],
             scratch: Vec::new(),
         }
     }
 
-    /// Picks the obstacles nearest to the guessed path `guess` (states at `time_s + k t_s`)
-    /// for the slots and predicts their centres over the horizon; `required(radius)` is the
-    /// planned clearance from an obstacle of that radius.
+    /// Gives the slots to the obstacles nearest to the path `x` (states at
+    /// `time_s + k t_s`) and predicts their centres over the horizon; `required(radius, k)`
+    /// is the planned clearance `R` from an obstacle of that radius at stage `k`, to which the
+    /// chord term is added. Called at the warm start and
+    /// again at every SQP iterate, so the slots follow the plan as it moves: an obstacle that
+    /// keeps a slot keeps its slot number (its slacks and multipliers stay meaningful), a
+    /// newcomer takes a freed one. Returns true when the set of obstacles changed. Also
+    /// measures the largest shortfall of the obstacles left without a slot
+    /// ([`unslotted_shortfall`](Self::unslotted_shortfall)).
     pub(crate) fn choose(
         &mut self,
         obstacles: &[ObstacleEstimate],
-        guess: &[State],
+        x: &[State],
         time_s: f64,
         sample_time_s: f64,
-        required: impl Fn(f64) -> f64,
-    ) {
-        let n = guess.len() - 1;
+        required: impl Fn(f64, usize) -> f64,
+    ) -> bool {
+        let n = x.len() - 1;
         for k in 0..=n {
             self.times[k] = time_s + k as f64 * sample_time_s;
-            self.path[k] = position(&guess[k]);
+            self.path[k] = position(&x[k]);
         }
         select_nearest(
             obstacles,
@@ -139,13 +224,90 @@ impl ObstacleConstraints {
             time_s,
             self.slots,
             &mut self.scratch,
-            &mut self.chosen,
+            &mut self.nearest,
         );
-        for (slot, &i) in self.chosen.iter().enumerate() {
+        self.unslotted_shortfall = 0.0;
+        for &(_, i) in self.scratch.iter().skip(self.slots) {
             let o = &obstacles[i];
-            self.required[slot] = required(o.radius);
+            for k in 1..=n {
+                let dist = (self.path[k] - o.predict(self.times[k], time_s)).norm();
+                let short = required(o.radius, k) - dist;
+                self.unslotted_shortfall = self.unslotted_shortfall.max(short);
+            }
+        }
+        let changed = self.nearest.len() != self.chosen.len()
+            || self.nearest.iter().any(|i| !self.chosen.contains(i));
+        if changed {
+            self.previous.clone_from(&self.chosen);
+            let count = self.nearest.len();
+            self.arranged.clear();
+            self.arranged.resize(count, None);
+            // Obstacles that stay keep their slot while it exists; the rest fill the gaps,
+            // nearest first.
+            for (slot, old) in self.previous.iter().enumerate() {
+                if slot < count && self.nearest.contains(old) {
+                    self.arranged[slot] = Some(*old);
+                }
+            }
+            for &i in &self.nearest {
+                if !self.arranged.contains(&Some(i)) {
+                    if let Some(gap) = self.arranged.iter_mut().find(|e| e.is_none()) {
+                        *gap = Some(i);
+                    }
+                }
+            }
+            self.chosen.clear();
+            self.chosen.extend(self.arranged.iter().flatten());
+        }
+        if !changed {
+            return false;
+        }
+        // A slot's centres and required distances are fixed while its obstacle keeps it, so
+        // the problem does not move under the SQP; the chord term comes from the path the
+        // obstacle got its slot on.
+        for (slot, &i) in self.chosen.iter().enumerate() {
+            if self.previous.get(slot) == Some(&i) {
+                continue;
+            }
+            let o = &obstacles[i];
             for k in 0..=n {
                 self.centres[slot][k] = o.predict(self.times[k], time_s);
+            }
+            let relative = |k: usize| self.path[k] - self.centres[slot][k];
+            for k in 1..=n {
+                let before = (relative(k) - relative(k - 1)).norm();
+                let after = if k < n {
+                    (relative(k + 1) - relative(k)).norm()
+                } else {
+                    0.0
+                };
+                let r = required(o.radius, k);
+                let half = 0.5 * before.max(after);
+                self.required[slot][k] = r + chord_dip(r, half);
+            }
+        }
+        true
+    }
+
+    /// Forgets the slots (a new tick chooses afresh).
+    pub(crate) fn clear(&mut self) {
+        self.chosen.clear();
+    }
+
+    /// The largest `rᵢ − ‖pₖ − oᵢ(tₖ)‖` (0 when met) over the obstacles that hold no slot, at
+    /// the path of the last [`choose`](Self::choose): a shortfall no slack accounts for.
+    pub(crate) fn unslotted_shortfall(&self) -> f64 {
+        self.unslotted_shortfall
+    }
+
+    /// After a [`choose`](Self::choose) that changed the set: sets the slacks of the slots
+    /// whose obstacle changed to the smallest that meet their rows at `x`; the other slots
+    /// keep theirs.
+    pub(crate) fn refresh_slacks(&self, x: &[State], s: &mut [Vec<f64>]) {
+        for j in 0..self.slots {
+            let kept = j < self.chosen.len() && self.previous.get(j) == Some(&self.chosen[j]);
+            if !kept {
+                self.fill_slacks(j, x, s);
             }
         }
     }
@@ -156,8 +318,13 @@ impl ObstacleConstraints {
     }
 
     /// `pₖ − cⱼ(tₖ)` for the state `x` at stage `k`.
-    fn offset(&self, j: usize, k: usize, x: &State) -> Vector3<f64> {
+    pub(crate) fn offset(&self, j: usize, k: usize, x: &State) -> Vector3<f64> {
         position(x) - self.centres[j][k]
+    }
+
+    /// `rⱼₖ`, the required distance of slot `j` at stage `k`.
+    pub(crate) fn required_at(&self, j: usize, k: usize) -> f64 {
+        self.required[j][k]
     }
 
     /// The QP's soft rows at the states `x` ([`SoftRow::linearised_distance`]); unused slots
@@ -167,7 +334,7 @@ impl ObstacleConstraints {
             let p = position(&x[k]);
             for j in 0..self.slots {
                 soft[k - 1][j] = if j < self.chosen.len() {
-                    SoftRow::linearised_distance(&p, &self.centres[j][k], self.required[j])
+                    SoftRow::linearised_distance(&p, &self.centres[j][k], self.required[j][k])
                 } else {
                     SoftRow::inactive()
                 };
@@ -177,14 +344,19 @@ impl ObstacleConstraints {
 
     /// The smallest slacks with which the states `x` meet every row: `max(0, r − ‖p − c‖)`.
     pub(crate) fn initial_slacks(&self, x: &[State], s: &mut [Vec<f64>]) {
+        for j in 0..self.slots {
+            self.fill_slacks(j, x, s);
+        }
+    }
+
+    /// Slot `j`'s smallest slacks at `x` (0 for an unused slot).
+    fn fill_slacks(&self, j: usize, x: &[State], s: &mut [Vec<f64>]) {
         for k in 1..x.len() {
-            for j in 0..self.slots {
-                s[k - 1][j] = if j < self.chosen.len() {
-                    (self.required[j] - self.offset(j, k, &x[k]).norm()).max(0.0)
-                } else {
-                    0.0
-                };
-            }
+            s[k - 1][j] = if j < self.chosen.len() {
+                (self.required[j][k] - self.offset(j, k, &x[k]).norm()).max(0.0)
+            } else {
+                0.0
+            };
         }
     }
 
@@ -195,7 +367,7 @@ impl ObstacleConstraints {
         for k in 1..x.len() {
             for j in 0..self.chosen.len() {
                 let dist = self.offset(j, k, &x[k]).norm();
-                worst = worst.max(self.required[j] - dist - s[k - 1][j]);
+                worst = worst.max(self.required[j][k] - dist - s[k - 1][j]);
             }
         }
         worst
@@ -208,7 +380,7 @@ impl ObstacleConstraints {
             for j in 0..self.chosen.len() {
                 let sk = s[k - 1][j];
                 let dist = self.offset(j, k, &x[k]).norm();
-                total += (self.required[j] - dist - sk).max(0.0) + (-sk).max(0.0);
+                total += (self.required[j][k] - dist - sk).max(0.0) + (-sk).max(0.0);
             }
         }
         total

@@ -189,6 +189,20 @@ impl OcpQpSolution {
             .all(|v| v.is_finite())
     }
 
+    /// `(‖λ‖₁ + ‖μ‖₁) / count`: the mean magnitude of the dynamics and soft rows' multipliers.
+    pub fn mean_multiplier(&self) -> f64 {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for y in &self.dyn_multiplier {
+            sum += y.lp_norm(1);
+            count += y.len();
+        }
+        for m in self.soft_multiplier.iter().flatten() {
+            sum += m.abs();
+            count += 1;
+        }
+        if count == 0 { 0.0 } else { sum / count as f64 }
+    }
+
     /// `max(‖λ‖∞, ‖μ‖∞)`: the largest multiplier of the dynamics and soft rows.
     pub fn largest_multiplier(&self) -> f64 {
         let dyn_max = self

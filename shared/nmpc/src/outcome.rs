@@ -45,7 +45,9 @@ pub struct Telemetry {
     pub qp_failures: u32,
     /// Objective of the returned plan: tracking + input cost + penalty on clearance shortfall.
     pub cost: f64,
-    /// Largest obstacle slack of the last QP \[m\].
+    /// Largest clearance shortfall accepted \[m\]: the last QP's largest obstacle slack, or
+    /// the returned plan's shortfall against any obstacle (one without a slot included) when
+    /// larger.
     pub max_slack: f64,
     /// Largest shortfall of the returned plan below the planned clearance
     /// (`r_i + r_safe + margin − distance`, 0 when met) \[m\].
@@ -62,6 +64,13 @@ pub struct Telemetry {
     pub obstacles_considered: u32,
     /// Obstacles refused as invalid (non-finite, negative radius).
     pub obstacles_rejected: u32,
+    /// The margin planned with beyond `r_i + r_safe` at the first stage \[m\] (derived each
+    /// tick; later stages may carry more, the chord term comes on top).
+    pub margin_m: f64,
+    /// Other sides of the nearest obstacle tried this tick.
+    pub sides_tried: u32,
+    /// True when the plan is one from another side than the warm start's.
+    pub side_switched: bool,
 }
 
 impl Telemetry {
@@ -84,6 +93,9 @@ impl Telemetry {
             dual_residual: f64::NAN,
             obstacles_considered: 0,
             obstacles_rejected: 0,
+            margin_m: 0.0,
+            sides_tried: 0,
+            side_switched: false,
         }
     }
 
@@ -106,6 +118,9 @@ impl Telemetry {
             min_step: 1.0,
             obstacles_considered: 0,
             obstacles_rejected: 0,
+            margin_m: 0.0,
+            sides_tried: 0,
+            side_switched: false,
         }
     }
 }

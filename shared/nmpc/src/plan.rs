@@ -3,7 +3,8 @@
 
 use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
 
-/// The predicted trajectory `x₀..x_N` under `u₀..u_{N−1}`, starting at `t0_s`.
+/// The predicted trajectory `x₀..x_N` under `u₀..u_{N−1}` and the estimated disturbance,
+/// starting at `t0_s`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
     /// Time of `x₀` \[s\].
@@ -12,6 +13,8 @@ pub struct Plan {
     pub x: Vec<State>,
     /// Inputs.
     pub u: Vec<Input>,
+    /// The disturbance on `μ̇` the prediction assumed (held over the horizon).
+    pub disturbance: Disturbance,
 }
 
 impl Plan {
@@ -21,21 +24,23 @@ impl Plan {
             t0_s: 0.0,
             x: vec![State::zeros(); n + 1],
             u: vec![Input::zeros(); n],
+            disturbance: Disturbance::zeros(),
         }
     }
 
-    /// Re-computes the states from `x[0]` with the model, so the dynamics hold to rounding.
+    /// Re-computes the states from `x[0]` with the model and the plan's disturbance, so the
+    /// dynamics hold to rounding.
     pub fn roll_out(&mut self, model: &VehicleModel, rk: &Rk4) {
-        let d = Disturbance::zeros();
         for k in 0..self.u.len() {
-            self.x[k + 1] = rk.step(model, &self.x[k], &self.u[k], &d);
+            self.x[k + 1] = rk.step(model, &self.x[k], &self.u[k], &self.disturbance);
         }
     }
 }
 
 /// Clamps each input into `[−u_max, u_max] ∩ [u_{k−1} − du, u_{k−1} + du]`, in order from
 /// `u_prev`, so the bounds and rates hold exactly. When the two intervals do not meet (an
-/// out-of-bounds `u_prev`), the bound wins.
+/// out-of-bounds `u_prev`), the bound wins. (The controller itself projects the last command
+/// onto the bounds before a tick, so its plans always meet both.)
 pub fn project_inputs(u: &mut [Input], u_prev: &Input, u_max: &Input, du_max: &Input) {
     let mut prev = *u_prev;
     for uk in u.iter_mut() {

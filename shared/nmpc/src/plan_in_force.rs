@@ -48,9 +48,9 @@ impl PlanInForce {
         settings: &NmpcSettings,
         model: &VehicleModel,
         rk: &Rk4,
+        d: &Disturbance,
     ) {
         let n = settings.horizon;
-        let d = Disturbance::zeros();
         if self.valid && self.has_guess {
             let shift = ((input.time_s - self.plan.t0_s) / settings.sample_time_s)
                 .round()
@@ -65,7 +65,7 @@ impl PlanInForce {
                 guess.x[k] = if src <= n {
                     self.plan.x[src]
                 } else {
-                    rk.step(model, &guess.x[k - 1], &guess.u[k - 1], &d)
+                    rk.step(model, &guess.x[k - 1], &guess.u[k - 1], d)
                 };
             }
         } else {
@@ -78,7 +78,7 @@ impl PlanInForce {
             );
             guess.x[0] = input.state;
             for k in 0..n {
-                guess.x[k + 1] = rk.step(model, &guess.x[k], &guess.u[k], &d);
+                guess.x[k + 1] = rk.step(model, &guess.x[k], &guess.u[k], d);
             }
             self.has_guess = true;
         }
@@ -86,7 +86,8 @@ impl PlanInForce {
     }
 
     /// Makes the inputs `u` the plan in force: bounds and rates made exact from the last
-    /// command, states rolled out from the tick's state. Returns the command to apply now.
+    /// command, states rolled out from the tick's state with the disturbance `d`. Returns the
+    /// command to apply now.
     pub(crate) fn adopt(
         &mut self,
         u: &[Input],
@@ -94,8 +95,10 @@ impl PlanInForce {
         settings: &NmpcSettings,
         model: &VehicleModel,
         rk: &Rk4,
+        d: &Disturbance,
     ) -> Input {
         self.plan.t0_s = input.time_s;
+        self.plan.disturbance = *d;
         self.plan.u.copy_from_slice(u);
         project_inputs(
             &mut self.plan.u,

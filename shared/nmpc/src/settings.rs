@@ -1,6 +1,7 @@
 //! Controller settings with the paper's values (Table 5) as defaults, and their validation.
 
 use crate::estimator::EstimatorSettings;
+use crate::margin::MarginSettings;
 use hexa_model::{Input, NU, NX};
 use serde::{Deserialize, Serialize};
 
@@ -66,15 +67,22 @@ pub struct NmpcSettings {
     pub input_rate_max: [f64; 4],
     /// The vehicle's safety radius `r_safe` \[m\]: the plant must stay `r_i + r_safe` away.
     pub safety_radius_m: f64,
-    /// Extra clearance the controller plans with, absorbing measurement noise and the chord
-    /// between samples \[m\].
+    /// A fixed clearance added to the margin derived each tick (noise seen, prediction
+    /// residuals, the chord between samples: see `margin`) \[m\]; 0 by default.
     pub safety_margin_m: f64,
+    /// How the margin beyond `r_i + r_safe` is derived each tick.
+    pub margin: MarginSettings,
     /// Exact-penalty weight on the obstacle slacks (must exceed the constraints' multipliers).
     pub slack_penalty: f64,
     /// Obstacles considered per tick (the nearest to the predicted path); fixes the QP size.
     pub obstacle_slots: usize,
-    /// SQP iteration limit per tick.
+    /// SQP iteration limit per tick (per side tried).
     pub max_sqp_iterations: usize,
+    /// Other sides of the nearest obstacle tried per tick (0..=3: the mirror side, then over
+    /// and under it, one more each tick in turn) when the plan presses on it, each solved
+    /// from its own warm start; the cheapest plan is kept. 0 by default in the loop: each side
+    /// costs a tick's SQP again, from a harder start (`hexa solve` tries all 3).
+    pub explore_sides: usize,
     /// Wall-time limit per tick \[s\] (ignored on a lockstep clock).
     pub max_solve_time_s: f64,
     /// Converged when the nonlinear constraints are met to this (dynamics defect, obstacle
@@ -101,10 +109,12 @@ impl Default for NmpcSettings {
             input_max: [1.0, 1.0, 1.0, 1.5],
             input_rate_max: [0.05; 4],
             safety_radius_m: 0.4,
-            safety_margin_m: 0.1,
+            safety_margin_m: 0.0,
+            margin: MarginSettings::default(),
             slack_penalty: 1000.0,
             obstacle_slots: 4,
             max_sqp_iterations: 2,
+            explore_sides: 0,
             max_solve_time_s: 0.05,
             primal_tolerance: 1e-4,
             dual_tolerance: 1e-3,
@@ -168,11 +178,17 @@ impl NmpcSettings {
         if !finite_pos(&[self.slack_penalty]) {
             return err("slack_penalty", "must be finite and > 0");
         }
-        if self.obstacle_slots > 256 {
-            return err("obstacle_slots", "must be ≤ 256");
+        if !(1..=256).contains(&self.obstacle_slots) {
+            return err(
+                "obstacle_slots",
+                "must be in 1..=256 (0 would ignore every obstacle)",
+            );
         }
         if self.max_sqp_iterations < 1 {
             return err("max_sqp_iterations", "must be ≥ 1");
+        }
+        if self.explore_sides > 3 {
+            return err("explore_sides", "must be in 0..=3");
         }
         if !finite_pos(&[self.max_solve_time_s]) {
             return err("max_solve_time_s", "must be finite and > 0");
@@ -192,10 +208,14 @@ impl NmpcSettings {
         if let Err((field, reason)) = self.estimator.validate() {
             return Err(SettingsError { field, reason });
         }
+        if let Err((field, reason)) = self.margin.validate() {
+            return Err(SettingsError { field, reason });
+        }
         Ok(())
     }
 
-    /// Planned clearance from an obstacle of radius `r`: `r + r_safe + margin`.
+    /// The least planned clearance from an obstacle of radius `r`: `r + r_safe + m_fixed`
+    /// (the tick adds its derived margin and the chord term to it).
     pub fn required_distance(&self, obstacle_radius: f64) -> f64 {
         obstacle_radius + self.safety_radius_m + self.safety_margin_m
     }

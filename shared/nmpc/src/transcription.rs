@@ -57,19 +57,19 @@ pub(crate) fn write_costs(
     }
 }
 
-/// Linearises the dynamics at `(x, u)` into `qp`'s `Aₖ, Bₖ, cₖ`; returns the largest defect
-/// `‖F(xₖ, uₖ) − xₖ₊₁‖∞`.
+/// Linearises the dynamics with the disturbance `d` at `(x, u)` into `qp`'s `Aₖ, Bₖ, cₖ`;
+/// returns the largest defect `‖F(xₖ, uₖ, d) − xₖ₊₁‖∞`.
 pub(crate) fn linearise_dynamics(
     qp: &mut OcpQp,
     model: &VehicleModel,
     rk: &Rk4,
+    d: &Disturbance,
     x: &[State],
     u: &[Input],
 ) -> f64 {
-    let d = Disturbance::zeros();
     let mut defect: f64 = 0.0;
     for k in 0..u.len() {
-        let (next, j) = rk.step_with_jacobians(model, &x[k], &u[k], &d);
+        let (next, j) = rk.step_with_jacobians(model, &x[k], &u[k], d);
         qp.a[k] = j.a;
         qp.b[k] = j.b;
         qp.c[k] = next - j.a * x[k] - j.b * u[k];

@@ -105,7 +105,12 @@ pub fn run_lockstep(
                 acc.add_tick(&r.telemetry);
                 (r.command, Some(r.telemetry))
             }
-            Err(TickError::NonFiniteState | TickError::NonFiniteCommand) => {
+            Err(
+                TickError::NonFiniteState
+                | TickError::NonFiniteCommand
+                | TickError::OutOfRange { .. }
+                | TickError::PredictionDiverged { .. },
+            ) => {
                 acc.add_rejected_state();
                 (Input::zeros(), None)
             }
