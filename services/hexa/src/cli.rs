@@ -29,6 +29,12 @@ pub enum Command {
     Export(crate::report_cmd::ExportArgs),
     /// Solve one optimal-control problem (JSON) to convergence and print plan, cost and status.
     Solve(crate::solve_cmd::SolveArgs),
+    /// Write scenario files (random ones for benchmarks and tests).
+    #[command(subcommand)]
+    Scenario(crate::scenario_cmd::ScenarioCommand),
+    /// Fly the controller on many random scenarios (lockstep, across cores) and print the
+    /// distribution: runs with violations, clearance, rmse, tick times.
+    BenchControl(crate::bench_control::BenchControlArgs),
     /// Look at and exercise the transport (echo, burst, router, nodes).
     #[command(subcommand)]
     Bus(crate::bus_cmd::BusCommand),
@@ -56,6 +62,8 @@ pub fn main() -> ExitCode {
         Command::Sim(args) => crate::sim_cmd::run(&args),
         Command::Run(args) => crate::run_cmd::run(&args),
         Command::Solve(args) => crate::solve_cmd::run(&args),
+        Command::Scenario(cmd) => crate::scenario_cmd::run(&cmd),
+        Command::BenchControl(args) => crate::bench_control::run(&args),
         Command::Report(args) => crate::report_cmd::report(&args),
         Command::Compare(args) => crate::report_cmd::compare(&args),
         Command::Export(args) => crate::report_cmd::export(&args),

@@ -7,12 +7,15 @@
 //! * `hexa report LOG`, `hexa compare LOG…`, `hexa export LOG --csv DIR` — figures, metrics,
 //!   comparisons and CSV from MCAP logs;
 //! * `hexa solve PROBLEM.json` — one OCP solved to convergence, printed as JSON;
+//! * `hexa scenario random --seed S …` — write a random scenario;
+//! * `hexa bench-control --seeds A..B …` — fly many random scenarios, print the distribution;
 //! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
 //! * `hexa sysid DATA --method dmdc|el|both` — identify models from a log or CSV, validate;
 //! * `hexa bench-transport` — one-way latency between processes per transport.
 
 #![warn(missing_docs)]
 
+pub mod bench_control;
 pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
@@ -23,6 +26,7 @@ pub mod procs;
 pub mod report_cmd;
 pub mod run_cmd;
 pub mod run_progress;
+pub mod scenario_cmd;
 pub mod sim_cmd;
 pub mod sim_log;
 pub mod solve_cmd;

@@ -222,6 +222,9 @@ mod tests {
                 min_step: 1.0,
                 obstacles_considered: 3,
                 obstacles_rejected: 0,
+                margin_m: 0.05,
+                sides_tried: 0,
+                side_switched: false,
             };
             let message = telemetry(&sent, &meta());
             assert_eq!(
@@ -229,8 +232,11 @@ mod tests {
                 (7, 9, 1)
             );
             let back = from_telemetry(&message).expect("a solved tick");
+            // The margin is not carried by the wire message.
+            assert!(back.margin_m.is_nan());
             let expected = Telemetry {
                 min_predicted_clearance: sent.min_predicted_clearance.min(1e9),
+                margin_m: back.margin_m,
                 ..sent
             };
             assert_eq!(back, expected);

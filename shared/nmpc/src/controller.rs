@@ -265,7 +265,7 @@ impl Nmpc {
         let mut telemetry = Telemetry {
             obstacles_considered: self.obstacles.len() as u32,
             obstacles_rejected: rejected,
-            margin_m: self.margin.stages()[1],
+            margin_m: self.margin.stage(1),
             ..Telemetry::before_solve()
         };
         self.linearise();
@@ -304,7 +304,7 @@ impl Nmpc {
                 &self.ref_pose,
                 input,
                 &self.settings,
-                self.margin.stages(),
+                &self.margin,
             );
             telemetry.cost = figures.cost;
             telemetry.constraint_violation = figures.constraint_violation;
@@ -408,14 +408,7 @@ impl Nmpc {
         plan.disturbance = self.disturbance;
         plan.x[0] = input.state;
         plan.roll_out(&self.model, &self.rk);
-        evaluate::evaluate(
-            plan,
-            &self.ref_pose,
-            input,
-            &self.settings,
-            self.margin.stages(),
-        )
-        .cost
+        evaluate::evaluate(plan, &self.ref_pose, input, &self.settings, &self.margin).cost
     }
 
     /// Refuses what no tick can be attempted on.
@@ -469,6 +462,7 @@ impl Nmpc {
             &estimate.fixed_rows::<3>(0).into_owned(),
             self.estimator.position_std(),
             self.settings.safety_margin_m,
+            input.obstacles,
         );
         TickInput {
             state: estimate,
@@ -479,14 +473,14 @@ impl Nmpc {
 
     /// Gives the obstacle slots at the current iterate; true when the set changed.
     fn choose_obstacles(&mut self, input: &TickInput<'_>) -> bool {
-        let margins = self.margin.stages();
+        let margin = &self.margin;
         let r_safe = self.settings.safety_radius_m;
         self.obstacles.choose(
             input.obstacles,
             &self.guess.x,
             input.time_s,
             self.settings.sample_time_s,
-            |radius, k| radius + r_safe + margins[k],
+            |o, k| o.radius + r_safe + margin.stage(k) + margin.obstacle(o.id, k),
         )
     }
 

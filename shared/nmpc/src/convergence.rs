@@ -104,3 +104,48 @@ pub(crate) fn converged(
         && r.primal <= settings.primal_tolerance
         && r.dual <= settings.dual_tolerance * dual_scale
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ocp_qp::{OcpQpDims, OcpQpSolution};
+    use hexa_model::JacobianPattern;
+
+    #[test]
+    fn penalty_multipliers_on_a_few_slacks_cannot_stretch_the_dual_test() {
+        let dims = OcpQpDims {
+            horizon: 20,
+            soft_per_stage: 4,
+            soft_columns: vec![0, 1, 2],
+            jacobian_pattern: JacobianPattern::dense(),
+        };
+        let mut sol = OcpQpSolution::new(&dims);
+        for y in &mut sol.dyn_multiplier {
+            y.fill(0.5);
+        }
+        // Three active slacks hold multipliers at the penalty weight.
+        for k in 5..8 {
+            sol.soft_multiplier[k][0] = 1000.0;
+        }
+        let settings = NmpcSettings::default();
+        let r = Residuals {
+            primal: 0.0,
+            dual: 6.35,
+        };
+        assert!(!converged(1.0, r, false, &sol, &settings));
+        // What the test accepts stays near the tolerance itself.
+        let small = Residuals {
+            primal: 0.0,
+            dual: 0.5 * settings.dual_tolerance,
+        };
+        assert!(converged(1.0, small, false, &sol, &settings));
+        assert!(
+            !converged(1.0, small, true, &sol, &settings),
+            "slots changed"
+        );
+        assert!(
+            !converged(0.5, small, false, &sol, &settings),
+            "partial step"
+        );
+    }
+}

@@ -284,3 +284,50 @@ impl StateEstimator {
         *z
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hexa_model::ModelFile;
+
+    fn model() -> VehicleModel {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../deploy/models/paper-dmd.toml");
+        ModelFile::load(&path).expect("model loads")
+    }
+
+    /// Flies the model with a constant disturbance `d` and a fixed command; returns the
+    /// filter after `seconds`, fed exact measurements.
+    fn fly(d: Disturbance, seconds: f64) -> StateEstimator {
+        let m = model();
+        let rk = Rk4::new(0.1, 1).expect("valid step");
+        let mut est = StateEstimator::new(EstimatorSettings::default());
+        let u = Input::new(0.3, -0.2, 0.1, 0.0);
+        let mut x = State::zeros();
+        x[2] = 7.0;
+        for k in 0..(seconds / 0.1) as usize {
+            est.update(&m, &rk, k as f64 * 0.1, &x, &u);
+            x = rk.step(&m, &x, &u, &d);
+        }
+        est
+    }
+
+    #[test]
+    fn a_constant_disturbance_is_estimated() {
+        let d = Disturbance::new(0.15, -0.1, 0.05, 0.0);
+        let est = fly(d, 40.0);
+        let err = (est.disturbance() - d).amax();
+        assert!(err < 0.01, "estimated {:?}, true {d:?}", est.disturbance());
+    }
+
+    #[test]
+    fn a_clean_sensor_shows_little_position_noise() {
+        let est = fly(Disturbance::zeros(), 30.0);
+        let configured = EstimatorSettings::default().measurement_std.position;
+        assert!(
+            est.position_std() < 0.2 * configured,
+            "{} vs configured {configured}",
+            est.position_std()
+        );
+    }
+}

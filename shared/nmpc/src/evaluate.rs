@@ -1,10 +1,11 @@
 //! Figures of the plan in force, as telemetry reports them: its cost on the nonlinear problem
 //! (tracking, inputs, and the L1 penalty of any clearance shortfall), the largest shortfall
-//! `max(0, rᵢₖ − ‖pₖ − oᵢ(tₖ)‖)` (`rᵢₖ = rᵢ + r_safe + mₖ`, the stage's margin without the
-//! chord term) and the smallest clearance `‖pₖ − oᵢ(tₖ)‖ − radiusᵢ` over
+//! `max(0, rᵢₖ − ‖pₖ − oᵢ(tₖ)‖)` (`rᵢₖ = rᵢ + r_safe + mₖ + m_{i,k}`, the stage's margin and
+//! the obstacle's own, without the chord term) and the smallest clearance `‖pₖ − oᵢ(tₖ)‖ − radiusᵢ` over
 //! every valid obstacle (not only those that held a slot).
 
 use crate::controller::{Pose, TickInput};
+use crate::margin::Margin;
 use crate::plan::Plan;
 use crate::settings::NmpcSettings;
 use hexa_model::NU;
@@ -23,7 +24,7 @@ pub(crate) fn evaluate(
     ref_pose: &[Pose],
     input: &TickInput<'_>,
     s: &NmpcSettings,
-    margins: &[f64],
+    margin: &Margin,
 ) -> PlanFigures {
     let n = s.horizon;
     let mut cost = 0.0;
@@ -43,7 +44,9 @@ pub(crate) fn evaluate(
         let t = plan.t0_s + k as f64 * s.sample_time_s;
         for o in input.obstacles.iter().filter(|o| o.is_valid()) {
             let dist = (p - o.predict(t, input.time_s)).norm();
-            let short = (o.radius + s.safety_radius_m + margins[k] - dist).max(0.0);
+            let required =
+                o.radius + s.safety_radius_m + margin.stage(k) + margin.obstacle(o.id, k);
+            let short = (required - dist).max(0.0);
             violation = violation.max(short);
             cost += s.slack_penalty * short;
             clearance = clearance.min(dist - o.radius);

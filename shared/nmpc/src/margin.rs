@@ -15,9 +15,17 @@
 //!   noise did to the predictions lately — zero with an exact model and a clean sensor.
 //! * `m_fixed` = `safety_margin_m`, a floor the user may add (0 by default).
 //!
+//! Each obstacle adds its own term `m_{i,k}`: how far its reported position ended up from
+//! where its report `j` ticks earlier predicted it (constant velocity), a peak envelope
+//! `ô_{i,j}` like the vehicle's, `j = 1..L`; beyond `L` it grows as `(k/L)²` — the
+//! extrapolation error of an accelerating obstacle grows with the square of the time — so an
+//! obstacle that turns or oscillates gets room for it, and one that moves as reported gets
+//! none.
+//!
 //! The chord between samples is added per stage by the obstacle constraints
 //! ([`ObstacleConstraints`](crate::obstacles::ObstacleConstraints)), from the planned motion.
 
+use crate::obstacles::ObstacleEstimate;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -77,6 +85,10 @@ pub(crate) struct Margin {
     envelope: Vec<f64>,
     /// `mₖ`, `k = 0..=N` (index `k`; `m₀` unused).
     stage: Vec<f64>,
+    /// The last `L` ticks' obstacle reports, newest last.
+    past_obstacles: std::collections::VecDeque<(f64, Vec<ObstacleEstimate>)>,
+    /// Per obstacle id: `ô_{i,j}` (index `j − 1`).
+    obstacle_envelope: Vec<(u32, Vec<f64>)>,
 }
 
 impl Margin {
@@ -89,6 +101,8 @@ impl Margin {
             past: std::collections::VecDeque::with_capacity(lags + 1),
             envelope: vec![0.0; lags],
             stage: vec![0.0; n + 1],
+            past_obstacles: std::collections::VecDeque::with_capacity(lags + 1),
+            obstacle_envelope: Vec::new(),
         }
     }
 
@@ -96,11 +110,22 @@ impl Margin {
     pub(crate) fn reset(&mut self) {
         self.past.clear();
         self.envelope.fill(0.0);
+        self.past_obstacles.clear();
+        self.obstacle_envelope.clear();
     }
 
     /// Measures the residuals of the kept plans against the position `p` estimated at
-    /// `time_s`, and sets this tick's stage margins from them, `position_std` and `fixed`.
-    pub(crate) fn update(&mut self, time_s: f64, p: &Vector3<f64>, position_std: f64, fixed: f64) {
+    /// `time_s`, and of the kept obstacle reports against `obstacles`; sets this tick's stage
+    /// margins from them, `position_std` and `fixed`.
+    pub(crate) fn update(
+        &mut self,
+        time_s: f64,
+        p: &Vector3<f64>,
+        position_std: f64,
+        fixed: f64,
+        obstacles: &[ObstacleEstimate],
+    ) {
+        self.update_obstacles(time_s, obstacles);
         let decay = self.settings.residual_decay;
         for e in &mut self.envelope {
             *e *= decay;
@@ -151,8 +176,79 @@ impl Margin {
     }
 
     /// The margins `mₖ` of this tick (index `k`, 0..=N).
+    #[cfg(test)]
     pub(crate) fn stages(&self) -> &[f64] {
         &self.stage
+    }
+
+    /// `mₖ`.
+    pub(crate) fn stage(&self, k: usize) -> f64 {
+        self.stage[k.min(self.stage.len() - 1)]
+    }
+
+    /// `m_{i,k}` of the obstacle with `id` (0 for one not seen before).
+    pub(crate) fn obstacle(&self, id: u32, k: usize) -> f64 {
+        let Some((_, envelope)) = self.obstacle_envelope.iter().find(|(i, _)| *i == id) else {
+            return 0.0;
+        };
+        let lags = envelope.len();
+        let upto = k.clamp(1, lags);
+        let peak = envelope[..upto].iter().fold(0.0_f64, |a, &e| a.max(e));
+        if k <= lags {
+            peak
+        } else {
+            let growth = k as f64 / lags as f64;
+            peak * growth * growth
+        }
+    }
+
+    /// Decays the obstacle envelopes, raises them by each obstacle's prediction residuals
+    /// against the kept reports, and keeps this tick's reports.
+    fn update_obstacles(&mut self, time_s: f64, obstacles: &[ObstacleEstimate]) {
+        let decay = self.settings.residual_decay;
+        let lags = self.settings.residual_lags;
+        for (_, e) in &mut self.obstacle_envelope {
+            e.iter_mut().for_each(|v| *v *= decay);
+        }
+        for (t0, reports) in &self.past_obstacles {
+            let j = ((time_s - t0) / self.sample_time_s).round();
+            if !(j >= 1.0 && (j as usize) <= lags) {
+                continue;
+            }
+            let j = j as usize;
+            for now in obstacles.iter().filter(|o| o.is_valid()) {
+                let Some(then) = reports.iter().find(|o| o.id == now.id) else {
+                    continue;
+                };
+                let e = (now.predict(time_s, time_s) - then.predict(time_s, *t0)).norm();
+                if !e.is_finite() {
+                    continue;
+                }
+                let slot = match self
+                    .obstacle_envelope
+                    .iter()
+                    .position(|(i, _)| *i == now.id)
+                {
+                    Some(s) => s,
+                    None => {
+                        self.obstacle_envelope.push((now.id, vec![0.0; lags]));
+                        self.obstacle_envelope.len() - 1
+                    }
+                };
+                let env = &mut self.obstacle_envelope[slot].1[j - 1];
+                *env = env.max(e);
+            }
+        }
+        let mut kept = if self.past_obstacles.len() > lags {
+            self.past_obstacles
+                .pop_front()
+                .map_or_else(Vec::new, |(_, v)| v)
+        } else {
+            Vec::new()
+        };
+        kept.clear();
+        kept.extend(obstacles.iter().filter(|o| o.is_valid()).copied());
+        self.past_obstacles.push_back((time_s, kept));
     }
 }
 
@@ -166,7 +262,7 @@ mod tests {
         for tick in 0..30 {
             let t = tick as f64 * 0.1;
             // The vehicle moves at 1 m/s along x and every plan predicts exactly that.
-            m.update(t, &Vector3::new(t, 0.0, 0.0), 0.0, 0.0);
+            m.update(t, &Vector3::new(t, 0.0, 0.0), 0.0, 0.0, &[]);
             m.remember(
                 t,
                 (0..=20).map(|k| Vector3::new(t + k as f64 * 0.1, 0.0, 0.0)),
@@ -182,14 +278,54 @@ mod tests {
     #[test]
     fn a_prediction_that_was_off_raises_the_margin_from_its_lag_on() {
         let mut m = Margin::new(MarginSettings::default(), 20, 0.1);
-        m.update(0.0, &Vector3::zeros(), 0.01, 0.0);
+        m.update(0.0, &Vector3::zeros(), 0.01, 0.0, &[]);
         m.remember(0.0, (0..=20).map(|_| Vector3::zeros()));
-        m.update(0.1, &Vector3::zeros(), 0.01, 0.0);
+        m.update(0.1, &Vector3::zeros(), 0.01, 0.0, &[]);
         m.remember(0.1, (0..=20).map(|_| Vector3::zeros()));
         // Two ticks after the first plan the vehicle is 0.2 m from where both plans put it.
-        m.update(0.2, &Vector3::new(0.2, 0.0, 0.0), 0.01, 0.05);
+        m.update(0.2, &Vector3::new(0.2, 0.0, 0.0), 0.01, 0.05, &[]);
         let s = m.stages();
         assert!((s[1] - (0.05 + 0.03 + 0.2)).abs() < 1e-12, "{s:?}");
         assert!((s[2] - s[1]).abs() < 1e-12 && (s[20] - s[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_obstacle_that_accelerates_gets_room_growing_with_the_square_of_the_time() {
+        let mut m = Margin::new(MarginSettings::default(), 20, 0.1);
+        // Obstacle 7 accelerates at 1 m/s² along x, reported at constant velocity each tick;
+        // obstacle 8 moves exactly as reported.
+        for tick in 0..10 {
+            let t = tick as f64 * 0.1;
+            let report = |id, position: [f64; 3], velocity: [f64; 3]| ObstacleEstimate {
+                id,
+                position,
+                velocity,
+                radius: 0.0,
+                stamp_s: Some(t),
+            };
+            let obstacles = [
+                report(7, [0.5 * t * t, 0.0, 0.0], [t, 0.0, 0.0]),
+                report(8, [0.3 * t, 5.0, 0.0], [0.3, 0.0, 0.0]),
+            ];
+            m.update(t, &Vector3::zeros(), 0.0, 0.0, &obstacles);
+        }
+        // One tick of extrapolation misses by a t_s² / 2 = 0.005 m; five ticks by 0.125 m.
+        assert!(
+            (m.obstacle(7, 1) - 0.005).abs() < 1e-9,
+            "{}",
+            m.obstacle(7, 1)
+        );
+        assert!(
+            (m.obstacle(7, 5) - 0.125).abs() < 1e-9,
+            "{}",
+            m.obstacle(7, 5)
+        );
+        assert!(
+            (m.obstacle(7, 10) - 0.5).abs() < 1e-9,
+            "{}",
+            m.obstacle(7, 10)
+        );
+        assert!(m.obstacle(8, 20).abs() < 1e-12);
+        assert_eq!(m.obstacle(9, 3), 0.0);
     }
 }

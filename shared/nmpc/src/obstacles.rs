@@ -73,8 +73,7 @@ impl ObstacleEstimate {
 }
 
 /// Why an obstacle cannot be used: the field (and component) and its value.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error("{field}{} = {value}: {}", component(*.field, *.index), requirement(*.field))]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObstacleError {
     /// `position`, `velocity`, `radius` or `stamp_s`.
     pub field: &'static str,
@@ -94,21 +93,25 @@ impl ObstacleError {
     }
 }
 
-fn component(field: &str, index: usize) -> String {
-    if matches!(field, "position" | "velocity") {
-        format!("[{index}]")
-    } else {
-        String::new()
+impl std::fmt::Display for ObstacleError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (component, requirement) = match self.field {
+            "radius" => (String::new(), "must be finite and ≥ 0"),
+            "stamp_s" => (String::new(), "must be finite"),
+            _ => (
+                format!("[{}]", self.index),
+                "must be finite and within ±1e6",
+            ),
+        };
+        write!(
+            f,
+            "{}{component} = {}: {requirement}",
+            self.field, self.value
+        )
     }
 }
 
-fn requirement(field: &str) -> &'static str {
-    match field {
-        "radius" => "must be finite and ≥ 0",
-        "stamp_s" => "must be finite",
-        _ => "must be finite and within ±1e6",
-    }
-}
+impl std::error::Error for ObstacleError {}
 
 /// Fills `chosen` with the indices of the (at most `slots`) obstacles that come closest to the
 /// predicted positions `path[k]` at times `times[k]`, nearest first. Invalid obstacles are
@@ -196,9 +199,9 @@ impl ObstacleConstraints {
     }
 
     /// Gives the slots to the obstacles nearest to the path `x` (states at
-    /// `time_s + k t_s`) and predicts their centres over the horizon; `required(radius, k)`
-    /// is the planned clearance `R` from an obstacle of that radius at stage `k`, to which the
-    /// chord term is added. Called at the warm start and
+    /// `time_s + k t_s`) and predicts their centres over the horizon; `required(obstacle, k)`
+    /// is the planned clearance `R` from that obstacle at stage `k`, to which the chord term
+    /// is added. Called at the warm start and
     /// again at every SQP iterate, so the slots follow the plan as it moves: an obstacle that
     /// keeps a slot keeps its slot number (its slacks and multipliers stay meaningful), a
     /// newcomer takes a freed one. Returns true when the set of obstacles changed. Also
@@ -210,7 +213,7 @@ impl ObstacleConstraints {
         x: &[State],
         time_s: f64,
         sample_time_s: f64,
-        required: impl Fn(f64, usize) -> f64,
+        required: impl Fn(&ObstacleEstimate, usize) -> f64,
     ) -> bool {
         let n = x.len() - 1;
         for k in 0..=n {
@@ -231,37 +234,35 @@ impl ObstacleConstraints {
             let o = &obstacles[i];
             for k in 1..=n {
                 let dist = (self.path[k] - o.predict(self.times[k], time_s)).norm();
-                let short = required(o.radius, k) - dist;
+                let short = required(o, k) - dist;
                 self.unslotted_shortfall = self.unslotted_shortfall.max(short);
             }
         }
         let changed = self.nearest.len() != self.chosen.len()
             || self.nearest.iter().any(|i| !self.chosen.contains(i));
-        if changed {
-            self.previous.clone_from(&self.chosen);
-            let count = self.nearest.len();
-            self.arranged.clear();
-            self.arranged.resize(count, None);
-            // Obstacles that stay keep their slot while it exists; the rest fill the gaps,
-            // nearest first.
-            for (slot, old) in self.previous.iter().enumerate() {
-                if slot < count && self.nearest.contains(old) {
-                    self.arranged[slot] = Some(*old);
-                }
-            }
-            for &i in &self.nearest {
-                if !self.arranged.contains(&Some(i)) {
-                    if let Some(gap) = self.arranged.iter_mut().find(|e| e.is_none()) {
-                        *gap = Some(i);
-                    }
-                }
-            }
-            self.chosen.clear();
-            self.chosen.extend(self.arranged.iter().flatten());
-        }
         if !changed {
             return false;
         }
+        self.previous.clone_from(&self.chosen);
+        let count = self.nearest.len();
+        self.arranged.clear();
+        self.arranged.resize(count, None);
+        // Obstacles that stay keep their slot while it exists; the rest fill the gaps,
+        // nearest first.
+        for (slot, old) in self.previous.iter().enumerate() {
+            if slot < count && self.nearest.contains(old) {
+                self.arranged[slot] = Some(*old);
+            }
+        }
+        for &i in &self.nearest {
+            if !self.arranged.contains(&Some(i))
+                && let Some(gap) = self.arranged.iter_mut().find(|e| e.is_none())
+            {
+                *gap = Some(i);
+            }
+        }
+        self.chosen.clear();
+        self.chosen.extend(self.arranged.iter().flatten());
         // A slot's centres and required distances are fixed while its obstacle keeps it, so
         // the problem does not move under the SQP; the chord term comes from the path the
         // obstacle got its slot on.
@@ -281,7 +282,7 @@ impl ObstacleConstraints {
                 } else {
                     0.0
                 };
-                let r = required(o.radius, k);
+                let r = required(o, k);
                 let half = 0.5 * before.max(after);
                 self.required[slot][k] = r + chord_dip(r, half);
             }

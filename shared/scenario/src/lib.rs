@@ -10,11 +10,13 @@
 #![warn(missing_docs)]
 
 mod disturbances;
+mod generate;
 mod mismatch;
 mod obstacles;
 mod reference;
 
 pub use disturbances::{Noise, NoiseSpec, WindSpec};
+pub use generate::RandomScenario;
 pub use hexa_sysid::{ExcitationSpec, SignalKind};
 pub use mismatch::MismatchSpec;
 pub use obstacles::{Axis, Motion, ObstacleSpec, random_field};
@@ -206,6 +208,12 @@ impl Scenario {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        Self::from_spec(spec, path)
+    }
+
+    /// Validates a scenario made in memory (a generated one) and loads its models; `path`
+    /// names it in errors and anchors relative model paths.
+    pub fn from_spec(spec: ScenarioFile, path: &Path) -> Result<Self, ScenarioError> {
         spec.validate().map_err(|message| ScenarioError::Invalid {
             path: path.to_path_buf(),
             message,
