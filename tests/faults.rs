@@ -100,6 +100,17 @@ fn resumed_after(obs: &Observer, after_ns: u64) -> (hexa_msgs::VelocityCommand, 
             .find(|c| c.wall_ns > after_ns && c.mode().is_ok_and(|m| m == CommandMode::Tracking))
             .copied()
     });
+    // A plant whose failsafe never fired before the first command (a restarted plant answered
+    // at once) is Ok from that command on; otherwise its next heartbeat says so.
+    let failsafe_before = obs.wait_for("the plant's health so far", GUARD, |s| {
+        Some(
+            s.first_health(ServiceKind::PlantSim, HealthState::Failsafe, after_ns)
+                .is_some_and(|h| h.wall_ns < first.wall_ns),
+        )
+    });
+    if !failsafe_before {
+        return (first, first.stamp_s);
+    }
     let ok = obs.wait_for("the plant back to Ok", GUARD, |s| {
         s.first_health(ServiceKind::PlantSim, HealthState::Ok, first.wall_ns - 1)
             .map(|h| h.stamp_s)

@@ -158,3 +158,122 @@ fn a_random_field_beyond_the_message_capacity_is_a_clear_error() {
         "{err}"
     );
 }
+
+#[test]
+fn a_random_scenario_is_written_flown_and_benchmarked() {
+    let dir = tmp("random");
+    let file = dir.join("r.toml");
+    let out = hexa()
+        .args([
+            "scenario",
+            "random",
+            "--seed",
+            "4",
+            "--obstacles",
+            "2",
+            "--duration",
+            "25",
+            "-o",
+        ])
+        .arg(&file)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let again = hexa()
+        .args([
+            "scenario",
+            "random",
+            "--seed",
+            "4",
+            "--obstacles",
+            "2",
+            "--duration",
+            "25",
+        ])
+        .output()
+        .expect("runs");
+    let written = std::fs::read_to_string(&file).expect("written");
+    assert_eq!(
+        written,
+        String::from_utf8_lossy(&again.stdout),
+        "same seed, same file"
+    );
+    let out = hexa()
+        .args(["sim", "--quiet"])
+        .arg(&file)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("scenario random-4"));
+    let json = dir.join("bench.json");
+    let out = hexa()
+        .args([
+            "bench-control",
+            "--seeds",
+            "0..2",
+            "--obstacles",
+            "2",
+            "--duration",
+            "25",
+            "--json",
+        ])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("2 runs: 0 with violations"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
+    assert_eq!(report["runs"].as_array().map(Vec::len), Some(2));
+    // A bad request names the option.
+    let out = hexa()
+        .args([
+            "scenario",
+            "random",
+            "--seed",
+            "1",
+            "--obstacles",
+            "1",
+            "--moving",
+            "2",
+        ])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--moving"));
+}
+
+#[test]
+fn solve_names_a_bad_obstacle_field() {
+    let dir = tmp("solve-bad");
+    let mut problem: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("deploy/problems/example.json")).expect("example"),
+    )
+    .expect("json");
+    problem["model"] = serde_json::Value::String(
+        root()
+            .join("deploy/models/paper-dmd.toml")
+            .display()
+            .to_string(),
+    );
+    problem["obstacles"] = serde_json::json!([{ "position": [7.9, 3.0, 7.2], "radius": -0.1 }]);
+    let file = dir.join("p.json");
+    std::fs::write(&file, problem.to_string()).expect("write");
+    let out = hexa().arg("solve").arg(&file).output().expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("obstacles[0].radius = -0.1"), "{err}");
+}

@@ -236,10 +236,16 @@ mod tests {
             assert!(back.margin_m.is_nan());
             let expected = Telemetry {
                 min_predicted_clearance: sent.min_predicted_clearance.min(1e9),
-                margin_m: back.margin_m,
+                margin_m: 0.0,
                 ..sent
             };
-            assert_eq!(back, expected);
+            assert_eq!(
+                Telemetry {
+                    margin_m: 0.0,
+                    ..back
+                },
+                expected
+            );
         }
     }
 
