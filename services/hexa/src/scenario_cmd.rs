@@ -91,15 +91,23 @@ pub struct RandomArgs {
 }
 
 fn parse_range(text: &str) -> Result<(f64, f64), String> {
-    let (lo, hi) = text
-        .split_once(':')
-        .ok_or_else(|| format!("`{text}`: expected LO:HI, e.g. 0:0.5"))?;
+    split_pair(text, ":", "LO:HI, e.g. 0:0.5")
+}
+
+/// `A<sep>B` as two numbers; `form` shows the expected spelling in the error.
+fn split_pair<T: std::str::FromStr>(text: &str, sep: &str, form: &str) -> Result<(T, T), String>
+where
+    T::Err: std::fmt::Display,
+{
+    let (a, b) = text
+        .split_once(sep)
+        .ok_or_else(|| format!("`{text}`: expected {form}"))?;
     let num = |s: &str| {
         s.trim()
-            .parse::<f64>()
+            .parse::<T>()
             .map_err(|e| format!("`{s}` in `{text}`: {e}"))
     };
-    Ok((num(lo)?, num(hi)?))
+    Ok((num(a)?, num(b)?))
 }
 
 /// Runs `hexa scenario`.
@@ -133,15 +141,7 @@ pub fn run(cmd: &ScenarioCommand) -> anyhow::Result<ExitCode> {
 
 /// Parses `A..B` (B excluded) into the seeds it names.
 pub fn parse_seeds(text: &str) -> Result<std::ops::Range<u64>, String> {
-    let (a, b) = text
-        .split_once("..")
-        .ok_or_else(|| format!("`{text}`: expected A..B, e.g. 0..100"))?;
-    let num = |s: &str| {
-        s.trim()
-            .parse::<u64>()
-            .map_err(|e| format!("`{s}` in `{text}`: {e}"))
-    };
-    let (a, b) = (num(a)?, num(b)?);
+    let (a, b) = split_pair(text, "..", "A..B, e.g. 0..100")?;
     if a >= b {
         return Err(format!("`{text}`: empty range"));
     }

@@ -258,10 +258,7 @@ impl Nmpc {
         }
         transcription::write_costs(&mut self.qp, &self.settings, input, &mut self.ref_pose);
         let rejected = input.obstacles.iter().filter(|o| !o.is_valid()).count() as u32;
-        self.obstacles.clear();
-        self.choose_obstacles(input);
-        self.obstacles
-            .initial_slacks(&self.guess.x, &mut self.guess.s);
+        self.slots_afresh(input);
         let mut telemetry = Telemetry {
             obstacles_considered: self.obstacles.len() as u32,
             obstacles_rejected: rejected,
@@ -350,10 +347,7 @@ impl Nmpc {
             self.guess.clone_from(&self.origin);
             self.obstacles.move_to_side(slot, side, &mut self.guess.x);
             self.guess.x[0] = input.state;
-            self.obstacles.clear();
-            self.choose_obstacles(input);
-            self.obstacles
-                .initial_slacks(&self.guess.x, &mut self.guess.s);
+            self.slots_afresh(input);
             self.linearise();
             let mut side_telemetry = Telemetry {
                 outcome: TickOutcome::SolverFailure,
@@ -469,6 +463,15 @@ impl Nmpc {
             last_command,
             ..*input
         }
+    }
+
+    /// Gives every slot afresh along the guess (a new start: the warm start, or another side)
+    /// and sets the slacks that meet the rows there.
+    fn slots_afresh(&mut self, input: &TickInput<'_>) {
+        self.obstacles.clear();
+        self.choose_obstacles(input);
+        self.obstacles
+            .initial_slacks(&self.guess.x, &mut self.guess.s);
     }
 
     /// Gives the obstacle slots at the current iterate; true when the set changed.
