@@ -239,6 +239,10 @@ impl Margin {
                 *env = env.max(e);
             }
         }
+        // Only obstacles still reported keep an envelope: a source that hands out new ids
+        // (a tracker re-detecting) must not grow the list over a long flight.
+        self.obstacle_envelope
+            .retain(|(id, _)| obstacles.iter().any(|o| o.id == *id));
         let mut kept = if self.past_obstacles.len() > lags {
             self.past_obstacles
                 .pop_front()
@@ -327,5 +331,8 @@ mod tests {
         );
         assert!(m.obstacle(8, 20).abs() < 1e-12);
         assert_eq!(m.obstacle(9, 3), 0.0);
+        // An obstacle no longer reported is forgotten.
+        m.update(1.0, &Vector3::zeros(), 0.0, 0.0, &[]);
+        assert_eq!(m.obstacle(7, 5), 0.0);
     }
 }
