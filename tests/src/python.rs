@@ -14,6 +14,9 @@ use std::process::{Command, Output};
 /// reader: `mcap` (the reference MCAP reader, Foxglove's).
 pub const REQUIREMENTS: &[&str] = &["mcap==1.6.0"];
 
+/// CasADi (its wheel ships IPOPT) and numpy, for the IPOPT reference controller.
+pub const CASADI_REQUIREMENTS: &[&str] = &["casadi==3.8.2", "numpy==2.4.6"];
+
 /// A folder of installed Python packages and the interpreter to run with it.
 #[derive(Debug, Clone)]
 pub struct PythonEnv {
@@ -119,12 +122,18 @@ impl PythonEnv {
     /// The environment for tests, beside the running test's `target/<profile>`; panics with
     /// what to do when it cannot be made.
     pub fn for_tests() -> Self {
+        Self::for_tests_with(REQUIREMENTS)
+    }
+
+    /// [`for_tests`](Self::for_tests) with other `requirements`.
+    pub fn for_tests_with(requirements: &[&str]) -> Self {
         let target = crate::hexa_exe()
             .parent()
             .and_then(Path::parent)
             .map(Path::to_path_buf)
             .expect("target dir");
-        Self::get(&target).unwrap_or_else(|e| panic!("the tests' Python packages: {e}"))
+        Self::with(&target, requirements)
+            .unwrap_or_else(|e| panic!("the tests' Python packages: {e}"))
     }
 
     /// The folder holding the packages.

@@ -23,6 +23,7 @@ pub mod cpu_latency;
 pub mod launch;
 pub mod pause_probe;
 pub mod procs;
+pub mod reference;
 pub mod report_cmd;
 pub mod run_cmd;
 pub mod run_progress;

@@ -7,7 +7,7 @@ use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::plant::TrueSample;
 use crate::runners::{ControllerRunner, PlantRunner};
 use hexa_model::{Input, State};
-use hexa_nmpc::{BuildError, Deadline, ObstacleEstimate, Pose, Telemetry, TickError};
+use hexa_nmpc::{BuildError, Deadline, ObstacleEstimate, Pose, Telemetry, TickError, TickResult};
 use hexa_scenario::Scenario;
 use nalgebra::Vector3;
 
@@ -55,6 +55,43 @@ pub enum SimError {
     /// The plant substep is invalid.
     #[error("plant substep must be a positive number")]
     Plant,
+    /// A controller in another process failed (it could not start, stopped answering or
+    /// broke the protocol).
+    #[error("{0}")]
+    External(String),
+}
+
+/// What computes the command each tick: hexa's NMPC ([`ControllerRunner`]) or a controller in
+/// another process ([`ExternalController`](crate::ExternalController)).
+pub trait LoopController {
+    /// One tick at time `t`: the outer error means the controller itself broke (the run
+    /// stops), the inner one that it refused this state (the plant gets zero velocity).
+    fn tick(
+        &mut self,
+        t: f64,
+        measured: State,
+        last_command: Input,
+        obstacles: &[ObstacleEstimate],
+    ) -> Result<Result<TickResult, TickError>, SimError>;
+}
+
+impl LoopController for ControllerRunner {
+    fn tick(
+        &mut self,
+        t: f64,
+        measured: State,
+        last_command: Input,
+        obstacles: &[ObstacleEstimate],
+    ) -> Result<Result<TickResult, TickError>, SimError> {
+        Ok(ControllerRunner::tick(
+            self,
+            t,
+            measured,
+            last_command,
+            obstacles,
+            Deadline::IterationsOnly,
+        ))
+    }
 }
 
 /// The obstacles as a perfect sensor reports them at `t`.
@@ -69,14 +106,23 @@ pub fn reference_window(scenario: &Scenario, t: f64, ts: f64, n: usize, out: &mu
     out.extend((1..=n).map(|k| scenario.spec.reference.pose_at(t + k as f64 * ts)));
 }
 
-/// Runs the scenario on the lockstep clock; `progress` is called once per simulated second.
+/// Runs the scenario on the lockstep clock with hexa's NMPC; `progress` is called once per
+/// simulated second.
 pub fn run_lockstep(
     scenario: &Scenario,
+    progress: impl FnMut(Progress),
+) -> Result<SimResult, SimError> {
+    run_lockstep_with(scenario, &mut ControllerRunner::new(scenario)?, progress)
+}
+
+/// Runs the scenario on the lockstep clock with `controller` computing the commands.
+pub fn run_lockstep_with(
+    scenario: &Scenario,
+    controller: &mut impl LoopController,
     mut progress: impl FnMut(Progress),
 ) -> Result<SimResult, SimError> {
     let spec = &scenario.spec;
     let safety_radius = spec.controller.nmpc.safety_radius_m;
-    let mut controller = ControllerRunner::new(scenario)?;
     let mut plant = PlantRunner::new(scenario)?;
     let mut acc = MetricsAccumulator::new(spec.run.metrics_from_s, safety_radius);
     let ticks = scenario.ticks();
@@ -94,13 +140,7 @@ pub fn run_lockstep(
         let t = tick as f64 * period;
         let measured = plant.measure();
         obstacles_at(scenario, t, &mut obstacles);
-        let (command, telemetry) = match controller.tick(
-            t,
-            measured,
-            last_command,
-            &obstacles,
-            Deadline::IterationsOnly,
-        ) {
+        let (command, telemetry) = match controller.tick(t, measured, last_command, &obstacles)? {
             Ok(r) => {
                 acc.add_tick(&r.telemetry);
                 (r.command, Some(r.telemetry))

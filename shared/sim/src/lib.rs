@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 mod closed_loop;
+mod external;
 mod metrics;
 mod model_comparison;
 mod plant;
@@ -16,8 +17,10 @@ mod random;
 mod runners;
 
 pub use closed_loop::{
-    Progress, SimError, SimResult, TickRecord, obstacles_at, reference_window, run_lockstep,
+    LoopController, Progress, SimError, SimResult, TickRecord, obstacles_at, reference_window,
+    run_lockstep, run_lockstep_with,
 };
+pub use external::ExternalController;
 pub use metrics::{ControlLoopLatency, Metrics, MetricsAccumulator, SolveTimes};
 pub use model_comparison::{ModelComparison, ModelRow, compare_models};
 pub use plant::{Plant, TrueSample};
