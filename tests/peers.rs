@@ -151,3 +151,49 @@ fn the_reference_refuses_a_malformed_tick_by_name() {
     );
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn bench_solve_finds_every_converged_plan_at_a_local_optimum_of_the_same_problem() {
+    // One instance of each kind: hexa's converged plans against IPOPT started from them and
+    // from other sides, on the rows hexa reports.
+    let py = PythonEnv::for_tests_with(CASADI_REQUIREMENTS);
+    let json = std::env::temp_dir().join(format!("{}-solve.json", hexa_tests::unique("ipopt")));
+    let out = Command::new(hexa_tests::hexa_exe())
+        .args(["bench-solve", "--seeds", "0..8", "--models"])
+        .arg(repo_root().join("deploy/models"))
+        .arg("--json")
+        .arg(&json)
+        .env("PYTHONPATH", py.site())
+        .output()
+        .expect("run hexa bench-solve");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("the JSON report"))
+            .expect("JSON");
+    let _ = std::fs::remove_file(&json);
+    let summary = &report["summary"];
+    assert_eq!(summary["instances"], 8);
+    assert_eq!(
+        summary["converged_not_at_local_optimum"],
+        serde_json::json!([])
+    );
+    assert_eq!(
+        summary["converged_inside_when_free_exists"],
+        serde_json::json!([])
+    );
+    // Both sides state the same problem: hexa's cost figure is the reference's evaluation of
+    // hexa's inputs, to rounding.
+    let agreement = summary["cost_agreement"].as_f64().expect("agreement");
+    assert!(agreement < 1e-9, "{agreement}");
+    for run in report["instances"].as_array().expect("instances") {
+        assert!(
+            run["ipopt_cost"].as_f64().is_some(),
+            "IPOPT solved it from some start: {run}"
+        );
+    }
+}

@@ -31,6 +31,14 @@ Protocol: one JSON object per line on stdin, one reply per line on stdout.
           -> {"u": [4], "status": "converged"|"iteration-limit"|"failed", "cost": c,
               "solve_time_s": s, "iterations": n, "max_slack": s, "min_clearance": c}
 
+  instance {"instance": {"model", "settings", "x0", "u_prev", "reference", "obstacles":
+           [{"centres": [[3] x N], "required": [N]}], "candidate_u": [[4] x N]}}
+          -> {"candidate": {"cost", "shortfall"}, "best": {"start", "cost", "shortfall", "u"},
+              "starts": [...]}: one OCP with per-stage required distances (hexa's rows, as
+              `hexa solve` reports them) solved from several starts (the candidate plan, the
+              last command held, zero, and each side of the obstacle the candidate passes
+              closest); the candidate's inputs are evaluated on the same objective.
+
 A malformed line gets {"error": "..."} and the program exits with status 2; a missing CasADi
 exits with status 3 and says how to install it (`python3 -m pip install casadi`).
 """
@@ -167,7 +175,7 @@ class Reference:
         P_x0, P_u = ca.SX.sym("x0", 8), ca.SX.sym("u_prev", 4)
         P_ref = ca.SX.sym("ref", 4, n)
         P_obs = ca.SX.sym("obs", 3 * m, n) if m else ca.SX(0, n)
-        P_rad = ca.SX.sym("rad", m) if m else ca.SX(0, 1)
+        P_rad = ca.SX.sym("rad", m, n) if m else ca.SX(0, n)
 
         cost = 0
         g, lbg, ubg = [X[:, 0] - P_x0], [0.0] * 8, [0.0] * 8
@@ -186,14 +194,14 @@ class Reference:
             for j in range(m):
                 d = X[0:3, k + 1] - P_obs[3 * j : 3 * j + 3, k]
                 dist = ca.sqrt(ca.sumsqr(d) + 1e-12)
-                g.append(dist + S[j, k] - P_rad[j])
+                g.append(dist + S[j, k] - P_rad[j, k])
                 lbg.append(0.0)
                 ubg.append(ca.inf)
                 cost += rho * S[j, k]
 
         self.nx = 8 * (n + 1) + 4 * n + m * n
         w = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(S))
-        p = ca.vertcat(P_x0, P_u, ca.vec(P_ref), ca.vec(P_obs), P_rad)
+        p = ca.vertcat(P_x0, P_u, ca.vec(P_ref), ca.vec(P_obs), ca.vec(P_rad))
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
         opts = {
             "ipopt.print_level": 0,
@@ -211,6 +219,46 @@ class Reference:
         self.lbx, self.ubx = lbx, ubx
         self.guess = None
         self.step = step
+        self.qt, self.qT, self.qu, self.rho = qt, qT, qu, rho
+
+    def parameters(self, x0, u_prev, ref, obs, rad, used):
+        """The parameter vector; slots beyond `used` are moved far away with radius 0."""
+        obs, rad = obs.copy(), rad.copy()
+        for j in range(used, self.m):
+            obs[3 * j : 3 * j + 3, :] = (x0[0:3] + 1e4).reshape(3, 1)
+            rad[j, :] = 0.0
+        return np.concatenate([x0, u_prev, ref.T.ravel(), obs.T.ravel(), rad.T.ravel()])
+
+    def rollout(self, x0, U):
+        X = np.zeros((8, self.n + 1))
+        X[:, 0] = x0
+        for k in range(self.n):
+            X[:, k + 1] = np.array(self.step(X[:, k], U[:, k])).ravel()
+        return X
+
+    def true_cost(self, x0, U, ref, obs, rad, used):
+        """The OCP's objective of the inputs U rolled out from x0, each shortfall its own
+        slack (hexa's evaluation of a plan), and the largest shortfall."""
+        X = self.rollout(x0, U)
+        cost, short = 0.0, 0.0
+        for k in range(self.n):
+            w = self.qT if k == self.n - 1 else self.qt
+            e = X[0:4, k + 1] - ref[:, k]
+            cost += 0.5 * float(np.sum(w * e * e)) + 0.5 * float(np.sum(self.qu * U[:, k] ** 2))
+            for j in range(used):
+                d = float(np.linalg.norm(X[0:3, k + 1] - obs[3 * j : 3 * j + 3, k]))
+                sj = max(0.0, rad[j, k] - d)
+                short = max(short, sj)
+                cost += self.rho * sj
+        return cost, short, X
+
+    def solve_from(self, start, p):
+        sol = self.solver(x0=start, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        status = self.solver.stats().get("return_status", "")
+        return np.array(sol["x"]).ravel(), status
+
+    def pack(self, X, U, S):
+        return np.concatenate([X.T.ravel(), U.T.ravel(), S.T.ravel()])
 
     def unpack(self, w):
         n, m = self.n, self.m
@@ -267,24 +315,16 @@ class Reference:
             centres.append((float(np.linalg.norm(pos - x0[0:3])) - radius, path, radius))
         centres.sort(key=lambda c: c[0])  # more obstacles than slots: the nearest
         obs = np.zeros((3 * m, n))
-        rad = np.zeros(max(m, 1))
-        for j in range(m):
-            if j < len(centres):
-                obs[3 * j : 3 * j + 3, :] = centres[j][1]
-                rad[j] = centres[j][2] + self.r_safe
-            else:  # an unused slot: far away, radius 0, never active
-                obs[3 * j : 3 * j + 3, :] = (x0[0:3] + 1e4).reshape(3, 1)
-                rad[j] = 0.0
-        p = np.concatenate([x0, u_prev, ref.T.ravel(), obs.T.ravel(), rad[:m] if m else np.zeros(1)])
+        rad = np.zeros((m, n))
+        for j in range(min(m, len(centres))):
+            obs[3 * j : 3 * j + 3, :] = centres[j][1]
+            rad[j, :] = centres[j][2] + self.r_safe
+        p = self.parameters(x0, u_prev, ref, obs, rad, len(centres))
 
         start = time.perf_counter()
-        sol = self.solver(
-            x0=self.initial_guess(x0, u_prev), p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg
-        )
+        w, status = self.solve_from(self.initial_guess(x0, u_prev), p)
         elapsed = time.perf_counter() - start
         stats = self.solver.stats()
-        status = stats.get("return_status", "")
-        w = np.array(sol["x"]).ravel()
         if status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
             outcome = "converged"
         elif status == "Maximum_Iterations_Exceeded":
@@ -302,16 +342,88 @@ class Reference:
         clear = math.inf
         for j in range(min(m, len(centres))):
             for k in range(n):
-                clear = min(clear, float(np.linalg.norm(X[0:3, k + 1] - obs[3 * j : 3 * j + 3, k])) - rad[j])
+                clear = min(clear, float(np.linalg.norm(X[0:3, k + 1] - obs[3 * j : 3 * j + 3, k])) - rad[j, k])
         return {
             "u": [float(a) for a in u],
             "status": outcome,
             "cost": float(self.cost_fn(w, p)),
             "solve_time_s": elapsed,
             "iterations": int(stats.get("iter_count", 0)),
-            "max_slack": float(S.max()) if S.size else 0.0,
+            "max_slack": max(0.0, float(S.max())) if S.size else 0.0,
             "min_clearance": clear if math.isfinite(clear) else None,
         }
+
+
+def side_starts(ref_obj, x0, U, obs, rad, used):
+    """Starts on each side of the obstacle the plan U passes closest: the path pushed out of
+    the sphere to its left, right, top and bottom (relative to the direction of travel)."""
+    X = ref_obj.rollout(x0, U)
+    n = ref_obj.n
+    if used == 0:
+        return []
+    worst = min(range(used), key=lambda j: min(np.linalg.norm(X[0:3, k + 1] - obs[3 * j : 3 * j + 3, k]) - rad[j, k] for k in range(n)))
+    travel = X[0:3, -1] - X[0:3, 0]
+    travel = travel / np.linalg.norm(travel) if np.linalg.norm(travel) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    left = np.cross(up, travel)
+    left = left / np.linalg.norm(left) if np.linalg.norm(left) > 1e-6 else np.array([0.0, 1.0, 0.0])
+    over = np.cross(travel, left)
+    starts = []
+    for name, direction in (("left", left), ("right", -left), ("over", over), ("under", -over)):
+        Xs = X.copy()
+        for k in range(n):
+            c = obs[3 * worst : 3 * worst + 3, k]
+            rel = Xs[0:3, k + 1] - c
+            if np.linalg.norm(rel) < rad[worst, k] + 0.3:
+                along = float(np.dot(rel, travel))
+                Xs[0:3, k + 1] = c + along * travel + direction * (rad[worst, k] + 0.1)
+        starts.append((name, Xs))
+    return starts
+
+
+def solve_instance(msg):
+    """One OCP instance solved by IPOPT from several starts; the candidate plan (hexa's
+    inputs) is evaluated on the same objective."""
+    inst = msg["instance"]
+    obstacles = inst.get("obstacles") or []
+    ref_obj = Reference({"model": inst["model"], "settings": inst["settings"], "obstacle_slots": len(obstacles)})
+    n, m = ref_obj.n, ref_obj.m
+    x0 = np.array(vector(inst, "x0", 8))
+    u_prev = np.array(vector(inst, "u_prev", 4))
+    ref = np.array([vector({"pose": r}, "pose", 4) for r in inst["reference"]]).T
+    prev = x0[3]
+    for k in range(n):
+        ref[3, k] = prev + math.remainder(ref[3, k] - prev, 2 * math.pi)
+        prev = ref[3, k]
+    obs = np.zeros((3 * m, n))
+    rad = np.zeros((m, n))
+    for j, o in enumerate(obstacles):
+        obs[3 * j : 3 * j + 3, :] = np.array(o["centres"], dtype=float).T
+        rad[j, :] = np.array(o["required"], dtype=float)
+    p = ref_obj.parameters(x0, u_prev, ref, obs, rad, m)
+    cand_u = np.array(inst["candidate_u"], dtype=float).T
+    cand_cost, cand_short, cand_x = ref_obj.true_cost(x0, cand_u, ref, obs, rad, m)
+    hold = np.tile(np.clip(u_prev, -ref_obj.u_max, ref_obj.u_max).reshape(4, 1), (1, n))
+    starts = [("candidate", cand_x, cand_u), ("hold", ref_obj.rollout(x0, hold), hold),
+              ("zero", ref_obj.rollout(x0, np.zeros((4, n))), np.zeros((4, n)))]
+    starts += [(name, Xs, cand_u) for name, Xs in side_starts(ref_obj, x0, cand_u, obs, rad, m)]
+    results, best = [], None
+    for name, Xs, Us in starts:
+        Ss = np.zeros((m, n))
+        for j in range(m):
+            for k in range(n):
+                Ss[j, k] = max(0.0, rad[j, k] - float(np.linalg.norm(Xs[0:3, k + 1] - obs[3 * j : 3 * j + 3, k])))
+        w, status = ref_obj.solve_from(ref_obj.pack(Xs, Us, Ss), p)
+        ok = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and np.all(np.isfinite(w))
+        if not ok:
+            results.append({"start": name, "status": status})
+            continue
+        _, U, _ = ref_obj.unpack(w)
+        cost, short, _ = ref_obj.true_cost(x0, U, ref, obs, rad, m)
+        results.append({"start": name, "status": status, "cost": cost, "shortfall": short})
+        if best is None or cost < best["cost"]:
+            best = {"start": name, "cost": cost, "shortfall": short, "u": U.T.tolist()}
+    return {"candidate": {"cost": cand_cost, "shortfall": cand_short}, "best": best, "starts": results}
 
 
 def main():
@@ -327,7 +439,9 @@ def main():
         if not isinstance(msg, dict):
             fail("each line must be a JSON object")
         try:
-            if reference is None:
+            if "instance" in msg:
+                reply = solve_instance(msg)
+            elif reference is None:
                 reference = Reference(msg)
                 reply = {"ready": True, "casadi": ca.__version__}
             else:

@@ -35,6 +35,9 @@ pub enum Command {
     /// Fly the controller on many random scenarios (lockstep, across cores) and print the
     /// distribution: runs with violations, clearance, rmse, tick times.
     BenchControl(crate::bench_control::BenchControlArgs),
+    /// Solve many random OCP instances with hexa and with IPOPT (several starts) on the same
+    /// rows, and check that no `converged` plan is above IPOPT's best or inside a sphere.
+    BenchSolve(crate::bench_solve::BenchSolveArgs),
     /// Look at and exercise the transport (echo, burst, router, nodes).
     #[command(subcommand)]
     Bus(crate::bus_cmd::BusCommand),
@@ -64,6 +67,7 @@ pub fn main() -> ExitCode {
         Command::Solve(args) => crate::solve_cmd::run(&args),
         Command::Scenario(cmd) => crate::scenario_cmd::run(&cmd),
         Command::BenchControl(args) => crate::bench_control::run(&args),
+        Command::BenchSolve(args) => crate::bench_solve::run(&args),
         Command::Report(args) => crate::report_cmd::report(&args),
         Command::Compare(args) => crate::report_cmd::compare(&args),
         Command::Export(args) => crate::report_cmd::export(&args),

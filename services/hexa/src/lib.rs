@@ -16,6 +16,7 @@
 #![warn(missing_docs)]
 
 pub mod bench_control;
+pub mod bench_solve;
 pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
@@ -31,5 +32,6 @@ pub mod scenario_cmd;
 pub mod sim_cmd;
 pub mod sim_log;
 pub mod solve_cmd;
+pub mod solve_instances;
 pub mod sysid_cmd;
 pub mod topology;

@@ -23,10 +23,13 @@ pub struct SolveArgs {
     /// cheapest plan is printed.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=3))]
     pub sides: u8,
+    /// Primal and dual tolerance of "converged" (default: the problem's settings).
+    #[arg(long)]
+    pub tolerance: Option<f64>,
 }
 
 /// The problem file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Problem {
     /// Model file, relative to the problem file.
@@ -82,6 +85,19 @@ pub struct Answer {
     pub x: Vec<[f64; 8]>,
     /// Inputs `u₀..u_{N−1}`.
     pub u: Vec<[f64; 4]>,
+    /// The rows the plan was held to, one per obstacle of the problem (in its order): the
+    /// predicted centre and the required distance at `k = 1..N`.
+    pub rows: Vec<ObstacleRows>,
+}
+
+/// One obstacle's rows: `‖pₖ − cₖ‖ ≥ rₖ` at the samples (the chord term, when on, is added
+/// inside the solver).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ObstacleRows {
+    /// `cₖ` \[m\].
+    pub centre_m: Vec<[f64; 3]>,
+    /// `rₖ` \[m\].
+    pub required_m: Vec<f64>,
 }
 
 /// Solves a parsed problem; `base` anchors the model path.
@@ -98,6 +114,10 @@ pub fn solve(
     let mut settings = problem.settings.clone().unwrap_or_default();
     settings.max_sqp_iterations = args.max_iterations;
     settings.explore_sides = usize::from(args.sides);
+    if let Some(tol) = args.tolerance {
+        settings.primal_tolerance = tol;
+        settings.dual_tolerance = tol;
+    }
     settings
         .validate()
         .map_err(|e| anyhow::anyhow!("settings.{}: {}", e.field, e.reason))?;
@@ -145,6 +165,21 @@ pub fn solve(
             .collect(),
         x: plan.x.iter().map(|x| (*x).into()).collect(),
         u: plan.u.iter().map(|u| (*u).into()).collect(),
+        rows: problem
+            .obstacles
+            .iter()
+            .map(|o| ObstacleRows {
+                centre_m: (1..=settings.horizon)
+                    .map(|k| {
+                        let t = problem.time_s + k as f64 * settings.sample_time_s;
+                        o.predict(t, problem.time_s).into()
+                    })
+                    .collect(),
+                required_m: (1..=settings.horizon)
+                    .map(|k| nmpc.required_distance(o, k))
+                    .collect(),
+            })
+            .collect(),
     })
 }
 

@@ -192,7 +192,7 @@ impl Nmpc {
             origin: Iterate::zeros(n, m),
             candidate: Plan::zeros(n),
             next_side: 0,
-            obstacles: ObstacleConstraints::new(n, m),
+            obstacles: ObstacleConstraints::new(n, m, settings.margin.between_samples),
             disturbance: Disturbance::zeros(),
             margin: Margin::new(settings.margin, n, settings.sample_time_s),
             ref_pose: vec![Pose::zeros(); n + 1],
@@ -216,6 +216,13 @@ impl Nmpc {
     /// The QP backend's name.
     pub fn backend_name(&self) -> &'static str {
         self.backend.name()
+    }
+
+    /// The distance the last tick's plan had to keep at stage `k` from the centre of `o` at
+    /// the samples (its radius, `r_safe` and the tick's margin; the chord term, when on, is
+    /// added inside the solver).
+    pub fn required_distance(&self, o: &ObstacleEstimate, k: usize) -> f64 {
+        self.margin.required(o, self.settings.safety_radius_m, k)
     }
 
     /// The plan of the last tick that produced one.
@@ -483,7 +490,7 @@ impl Nmpc {
             &self.guess.x,
             input.time_s,
             self.settings.sample_time_s,
-            |o, k| o.radius + r_safe + margin.stage(k) + margin.obstacle(o.id, k),
+            |o, k| margin.required(o, r_safe, k),
         )
     }
 

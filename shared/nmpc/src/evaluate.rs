@@ -44,8 +44,7 @@ pub(crate) fn evaluate(
         let t = plan.t0_s + k as f64 * s.sample_time_s;
         for o in input.obstacles.iter().filter(|o| o.is_valid()) {
             let dist = (p - o.predict(t, input.time_s)).norm();
-            let required =
-                o.radius + s.safety_radius_m + margin.stage(k) + margin.obstacle(o.id, k);
+            let required = margin.required(o, s.safety_radius_m, k);
             let short = (required - dist).max(0.0);
             violation = violation.max(short);
             cost += s.slack_penalty * short;

@@ -39,6 +39,10 @@ pub struct MarginSettings {
     pub residual_lags: usize,
     /// Factor by which the residual envelope decays per tick (in (0, 1]).
     pub residual_decay: f64,
+    /// Keep the chord between two samples out of the sphere (the chord term); `false` leaves
+    /// the rows at the samples only, as the paper's OCP has them (for comparing solvers on
+    /// exactly that problem).
+    pub between_samples: bool,
 }
 
 impl Default for MarginSettings {
@@ -47,6 +51,7 @@ impl Default for MarginSettings {
             noise_sigmas: 3.0,
             residual_lags: 5,
             residual_decay: 0.99,
+            between_samples: true,
         }
     }
 }
@@ -184,6 +189,12 @@ impl Margin {
     /// `mₖ`.
     pub(crate) fn stage(&self, k: usize) -> f64 {
         self.stage[k.min(self.stage.len() - 1)]
+    }
+
+    /// The distance the plan must keep at stage `k` from the centre of `o`, before the chord
+    /// term: `rᵢ + r_safe + mₖ + m_{i,k}`.
+    pub(crate) fn required(&self, o: &ObstacleEstimate, safety_radius_m: f64, k: usize) -> f64 {
+        o.radius + safety_radius_m + self.stage(k) + self.obstacle(o.id, k)
     }
 
     /// `m_{i,k}` of the obstacle with `id` (0 for one not seen before).

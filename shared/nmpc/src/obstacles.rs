@@ -165,6 +165,8 @@ fn position(x: &State) -> Vector3<f64> {
 #[derive(Debug, Clone)]
 pub(crate) struct ObstacleConstraints {
     slots: usize,
+    /// Add the chord term to the required distances.
+    between_samples: bool,
     chosen: Vec<usize>,
     /// `rⱼₖ`, index `[j][k]`.
     required: Vec<Vec<f64>>,
@@ -181,10 +183,12 @@ pub(crate) struct ObstacleConstraints {
 }
 
 impl ObstacleConstraints {
-    /// Room for `slots` obstacles over a horizon of `n` samples.
-    pub(crate) fn new(n: usize, slots: usize) -> Self {
+    /// Room for `slots` obstacles over a horizon of `n` samples; `between_samples` adds the
+    /// chord term to the required distances.
+    pub(crate) fn new(n: usize, slots: usize, between_samples: bool) -> Self {
         Self {
             slots,
+            between_samples,
             chosen: Vec::with_capacity(slots),
             required: vec![vec![0.0; n + 1]; slots],
             centres: vec![vec![Vector3::zeros(); n + 1]; slots],
@@ -284,7 +288,11 @@ impl ObstacleConstraints {
                 };
                 let r = required(o, k);
                 let half = 0.5 * before.max(after);
-                self.required[slot][k] = r + chord_dip(r, half);
+                self.required[slot][k] = if self.between_samples {
+                    r + chord_dip(r, half)
+                } else {
+                    r
+                };
             }
         }
         true

@@ -64,11 +64,19 @@ impl Default for RandomScenario {
     }
 }
 
-/// SplitMix64: small, fast, and the same numbers everywhere.
-struct Draw(u64);
+/// SplitMix64: small, fast, and the same numbers everywhere (seeded generators of scenarios
+/// and of solver test instances draw from it).
+#[derive(Debug, Clone)]
+pub struct Draw(u64);
 
 impl Draw {
-    fn next_u64(&mut self) -> u64 {
+    /// The stream of `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -77,15 +85,17 @@ impl Draw {
     }
 
     /// Uniform in `[lo, hi)`.
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
     }
 
-    fn sign(&mut self) -> f64 {
+    /// +1 or −1, even odds.
+    pub fn sign(&mut self) -> f64 {
         if self.next_u64() & 1 == 0 { 1.0 } else { -1.0 }
     }
 
-    fn unit_vector(&mut self) -> [f64; 3] {
+    /// A direction, uniform on the sphere.
+    pub fn unit_vector(&mut self) -> [f64; 3] {
         loop {
             let v = [
                 self.uniform(-1.0, 1.0),

@@ -16,7 +16,7 @@ mod obstacles;
 mod reference;
 
 pub use disturbances::{Noise, NoiseSpec, WindSpec};
-pub use generate::RandomScenario;
+pub use generate::{Draw, RandomScenario};
 pub use hexa_sysid::{ExcitationSpec, SignalKind};
 pub use mismatch::MismatchSpec;
 pub use obstacles::{Axis, Motion, ObstacleSpec, random_field};
