@@ -10,7 +10,7 @@
 //! (the side of an obstacle). Both solve the rows at the samples (the chord term is off in
 //! hexa for this comparison: it tightens hexa's rows, a problem IPOPT is not given).
 
-use crate::reference::IPOPT_REFERENCE_PY;
+use crate::reference::ipopt_reference_script;
 use crate::solve_cmd::{Answer, SolveArgs, solve};
 use crate::solve_instances::{InstanceKind, instance};
 use anyhow::{Context, bail};
@@ -152,8 +152,7 @@ pub fn run(args: &BenchSolveArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let mut child = Command::new(&args.python)
-        .arg("-c")
-        .arg(IPOPT_REFERENCE_PY)
+        .arg(ipopt_reference_script().context("writing the IPOPT reference's script")?)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()

@@ -5,7 +5,7 @@
 
 use hexa_scenario::Scenario;
 use hexa_sim::{ExternalController, SimError};
-use std::ffi::OsString;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The reference controller's source.
@@ -39,8 +39,10 @@ impl ReferenceKind {
     ) -> Result<ExternalController, SimError> {
         match self {
             ReferenceKind::Ipopt => {
+                let script = ipopt_reference_script()
+                    .map_err(|e| SimError::External(format!("ipopt reference: {e}")))?;
                 let mut command = Command::new(python);
-                command.arg("-c").arg(OsString::from(IPOPT_REFERENCE_PY));
+                command.arg(script);
                 ExternalController::spawn(
                     "ipopt reference",
                     command,
@@ -50,4 +52,33 @@ impl ReferenceKind {
             }
         }
     }
+}
+
+/// The reference's source written once to the temporary folder (named by its content, so
+/// every process and version finds its own), for the interpreter to run.
+pub fn ipopt_reference_script() -> std::io::Result<PathBuf> {
+    static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    if let Some(p) = PATH.get() {
+        return Ok(p.clone());
+    }
+    // FNV-1a of the source: stable across Rust versions.
+    let hash = IPOPT_REFERENCE_PY.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    let dir = std::env::temp_dir();
+    let path = dir.join(format!("hexa-ipopt-reference-{hash:016x}.py"));
+    if !path.exists() {
+        write_atomically(&dir, &path)?;
+    }
+    Ok(PATH.get_or_init(|| path).clone())
+}
+
+fn write_atomically(dir: &Path, path: &Path) -> std::io::Result<()> {
+    let staging = dir.join(format!(
+        ".hexa-ipopt-reference-{}-{:?}.py",
+        std::process::id(),
+        std::thread::current().id()
+    ));
+    std::fs::write(&staging, IPOPT_REFERENCE_PY)?;
+    std::fs::rename(&staging, path)
 }
