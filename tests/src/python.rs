@@ -156,10 +156,7 @@ impl PythonEnv {
 /// A folder name for a set of requirements: readable, and another set gets another folder.
 fn folder_name(requirements: &[&str]) -> String {
     let joined = requirements.join(" ");
-    // FNV-1a: stable across Rust versions (unlike `DefaultHasher`).
-    let hash = joined.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    });
+    let hash = hexa::reference::fnv1a(joined.as_bytes());
     format!("env-{hash:016x}")
 }
 

@@ -61,10 +61,7 @@ pub fn ipopt_reference_script() -> std::io::Result<PathBuf> {
     if let Some(p) = PATH.get() {
         return Ok(p.clone());
     }
-    // FNV-1a of the source: stable across Rust versions.
-    let hash = IPOPT_REFERENCE_PY.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    });
+    let hash = fnv1a(IPOPT_REFERENCE_PY.as_bytes());
     let dir = std::env::temp_dir();
     let path = dir.join(format!("hexa-ipopt-reference-{hash:016x}.py"));
     if !path.exists() {
@@ -81,4 +78,12 @@ fn write_atomically(dir: &Path, path: &Path) -> std::io::Result<()> {
     ));
     std::fs::write(&staging, IPOPT_REFERENCE_PY)?;
     std::fs::rename(&staging, path)
+}
+
+/// FNV-1a of `bytes`: a name for content that is the same in every Rust version (unlike
+/// `DefaultHasher`).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
