@@ -83,14 +83,14 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(path) = &args.ticks_csv {
         let mut out = String::from(
-            "t_s,u_l,u_m,u_n,u_omega,outcome,mode,solve_ms,sqp_iterations,qp_iterations,cost,max_slack,min_predicted_clearance_m,primal_residual,dual_residual,margin_m\n",
+            "t_s,u_l,u_m,u_n,u_omega,outcome,mode,solve_ms,sqp_iterations,qp_iterations,cost,max_slack,min_predicted_clearance_m,primal_residual,dual_residual,margin_m,dead_time_samples\n",
         );
         for r in &result.ticks {
             let u = r.command;
             out.push_str(&format!("{},{},{},{},{}", r.t_s, u[0], u[1], u[2], u[3]));
             match &r.telemetry {
                 Some(t) => out.push_str(&format!(
-                    ",{:?},{:?},{},{},{},{},{},{},{},{},{}\n",
+                    ",{:?},{:?},{},{},{},{},{},{},{},{},{},{}\n",
                     t.outcome,
                     t.mode,
                     t.solve_time_s * 1e3,
@@ -101,9 +101,10 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
                     t.min_predicted_clearance,
                     t.primal_residual,
                     t.dual_residual,
-                    t.margin_m
+                    t.margin_m,
+                    t.dead_time_samples
                 )),
-                None => out.push_str(",Rejected,Hover,0,0,0,,,,,,\n"),
+                None => out.push_str(",Rejected,Hover,0,0,0,,,,,,,\n"),
             }
         }
         std::fs::write(path, out)

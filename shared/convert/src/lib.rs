@@ -154,6 +154,7 @@ pub fn from_telemetry(m: &ControllerTelemetry) -> Option<Telemetry> {
         margin_m: f64::NAN,
         sides_tried: 0,
         side_switched: false,
+        dead_time_samples: 0,
     })
 }
 
@@ -225,6 +226,7 @@ mod tests {
                 margin_m: 0.05,
                 sides_tried: 0,
                 side_switched: false,
+                dead_time_samples: 0,
             };
             let message = telemetry(&sent, &meta());
             assert_eq!(

@@ -12,6 +12,7 @@
 
 use crate::clarabel_backend::ClarabelBackend;
 use crate::convergence::{self, PreviousJacobians, Residuals};
+use crate::dead_time::DeadTime;
 use crate::estimator::StateEstimator;
 use crate::evaluate;
 use crate::globalisation::{self, Merit};
@@ -26,7 +27,7 @@ use crate::riccati::RiccatiBackend;
 use crate::settings::{NmpcSettings, QpBackendKind, SettingsError};
 use crate::sides::Side;
 use crate::transcription;
-use hexa_model::{Disturbance, Input, NX, Rk4, State, VehicleModel};
+use hexa_model::{Disturbance, Input, NX, Rk4, State, VehicleModel, wrap_angle};
 use nalgebra::Vector4;
 use std::time::Instant;
 
@@ -48,6 +49,35 @@ pub struct TickInput<'a> {
     pub reference: &'a [Pose],
     /// The obstacles as last measured.
     pub obstacles: &'a [ObstacleEstimate],
+}
+
+/// A tick's reference and obstacles posed after the dead time.
+#[derive(Debug, Clone, Default)]
+struct Shifted {
+    reference: Vec<Pose>,
+    obstacles: Vec<ObstacleEstimate>,
+}
+
+impl Shifted {
+    /// `reference` (poses at `t + k t_s`, k = 1..=N) as seen from `samples` later; the poses
+    /// beyond the window continue its last step.
+    fn pose_after(&mut self, reference: &[Pose], samples: usize) {
+        let n = reference.len();
+        self.reference.clear();
+        for k in 1..=n {
+            let i = k + samples;
+            let pose = if i <= n {
+                reference[i - 1]
+            } else {
+                let last = reference[n - 1];
+                let before = if n >= 2 { reference[n - 2] } else { last };
+                let mut step = last - before;
+                step[3] = wrap_angle(step[3]);
+                last + step * (i - n) as f64
+            };
+            self.reference.push(pose);
+        }
+    }
 }
 
 /// When the tick must end.
@@ -146,6 +176,9 @@ pub struct Nmpc {
     /// The disturbance the estimator infers, carried by this tick's prediction.
     disturbance: Disturbance,
     margin: Margin,
+    dead_time: DeadTime,
+    /// The reference and obstacles of a tick posed after the dead time (reused).
+    shifted: Shifted,
     ref_pose: Vec<Pose>,
     in_force: PlanInForce,
 }
@@ -195,6 +228,8 @@ impl Nmpc {
             obstacles: ObstacleConstraints::new(n, m, settings.margin.between_samples),
             disturbance: Disturbance::zeros(),
             margin: Margin::new(settings.margin, n, settings.sample_time_s),
+            dead_time: DeadTime::new(settings.dead_time),
+            shifted: Shifted::default(),
             ref_pose: vec![Pose::zeros(); n + 1],
             in_force: PlanInForce::none(n),
             model,
@@ -235,6 +270,7 @@ impl Nmpc {
         self.in_force.reset();
         self.estimator.reset();
         self.margin.reset();
+        self.dead_time.reset();
     }
 
     /// Runs one tick.
@@ -245,7 +281,22 @@ impl Nmpc {
     ) -> Result<TickResult, TickError> {
         let started = Instant::now();
         self.check(input)?;
-        let input = &self.filter(input);
+        let mut shifted = std::mem::take(&mut self.shifted);
+        let result = self.solve_tick(input, deadline, started, &mut shifted);
+        self.shifted = shifted;
+        result
+    }
+
+    /// The tick after its input was checked; `shifted` holds the input posed after the dead
+    /// time.
+    fn solve_tick(
+        &mut self,
+        input: &TickInput<'_>,
+        deadline: Deadline,
+        started: Instant,
+        shifted: &mut Shifted,
+    ) -> Result<TickResult, TickError> {
+        let input = &self.filter(input, shifted);
         self.in_force.warm_start(
             &mut self.guess,
             input,
@@ -270,6 +321,7 @@ impl Nmpc {
             obstacles_considered: self.obstacles.len() as u32,
             obstacles_rejected: rejected,
             margin_m: self.margin.stage(1),
+            dead_time_samples: self.dead_time.samples() as u32,
             ..Telemetry::before_solve()
         };
         self.linearise();
@@ -447,16 +499,20 @@ impl Nmpc {
     /// The input with the last command projected onto the bounds and the measured state
     /// replaced by the estimator's; also takes the estimated disturbance and sets the tick's
     /// margins.
-    fn filter<'a>(&mut self, input: &TickInput<'a>) -> TickInput<'a> {
+    fn filter<'b>(&mut self, input: &TickInput<'b>, shifted: &'b mut Shifted) -> TickInput<'b> {
         let u_max = self.settings.input_max();
         let last_command = input.last_command.zip_map(&u_max, |u, m| u.clamp(-m, m));
-        let estimate = self.estimator.update(
+        self.dead_time.observe(
             &self.model,
             &self.rk,
-            input.time_s,
+            &self.disturbance,
             &input.state,
             &last_command,
         );
+        let applied = self.dead_time.applied_last_period(&last_command);
+        let estimate =
+            self.estimator
+                .update(&self.model, &self.rk, input.time_s, &input.state, &applied);
         self.disturbance = self.estimator.disturbance();
         self.margin.update(
             input.time_s,
@@ -465,10 +521,33 @@ impl Nmpc {
             self.settings.safety_margin_m,
             input.obstacles,
         );
+        let samples = self.dead_time.samples();
+        if samples == 0 {
+            return TickInput {
+                state: estimate,
+                last_command,
+                ..*input
+            };
+        }
+        // Posed after the dead time: from where the commands in flight take the vehicle, the
+        // reference `samples` later, the obstacles predicted from their own time stamps.
+        let state = self
+            .dead_time
+            .carry(&self.model, &self.rk, &self.disturbance, &estimate);
+        shifted.pose_after(input.reference, samples);
+        shifted.obstacles.clear();
+        shifted
+            .obstacles
+            .extend(input.obstacles.iter().map(|o| ObstacleEstimate {
+                stamp_s: Some(o.stamp_s.unwrap_or(input.time_s)),
+                ..*o
+            }));
         TickInput {
-            state: estimate,
+            time_s: input.time_s + samples as f64 * self.settings.sample_time_s,
+            state,
             last_command,
-            ..*input
+            reference: &shifted.reference,
+            obstacles: &shifted.obstacles,
         }
     }
 

@@ -35,6 +35,7 @@ mod clarabel_backend;
 mod controller;
 mod convergence;
 mod csc;
+pub mod dead_time;
 pub mod estimator;
 mod evaluate;
 mod fallback;
@@ -55,6 +56,7 @@ pub use clarabel_backend::ClarabelBackend;
 pub use controller::{
     BuildError, Deadline, Nmpc, Pose, TickError, TickInput, TickResult, WORKING_RANGE,
 };
+pub use dead_time::DeadTimeSettings;
 pub use estimator::{EstimatorSettings, GroupStd, StateEstimator};
 pub use margin::MarginSettings;
 pub use obstacles::{ObstacleError, ObstacleEstimate};

@@ -71,6 +71,8 @@ pub struct Telemetry {
     pub sides_tried: u32,
     /// True when the plan is one from another side than the warm start's.
     pub side_switched: bool,
+    /// The command dead time the tick compensated \[samples\] (`dead_time`).
+    pub dead_time_samples: u32,
 }
 
 impl Telemetry {
@@ -96,6 +98,7 @@ impl Telemetry {
             margin_m: 0.0,
             sides_tried: 0,
             side_switched: false,
+            dead_time_samples: 0,
         }
     }
 
@@ -121,6 +124,7 @@ impl Telemetry {
             margin_m: 0.0,
             sides_tried: 0,
             side_switched: false,
+            dead_time_samples: 0,
         }
     }
 }

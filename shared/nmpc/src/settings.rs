@@ -1,5 +1,6 @@
 //! Controller settings with the paper's values (Table 5) as defaults, and their validation.
 
+use crate::dead_time::DeadTimeSettings;
 use crate::estimator::EstimatorSettings;
 use crate::margin::MarginSettings;
 use hexa_model::{Input, NU, NX};
@@ -88,13 +89,15 @@ pub struct NmpcSettings {
     /// Converged when the nonlinear constraints are met to this (dynamics defect, obstacle
     /// distance beyond the slack) at the new iterate.
     pub primal_tolerance: f64,
-    /// Converged when the Lagrangian's gradient with the new Jacobians is below this, relative
-    /// to the multipliers' size (`max(1, ‖y‖∞)`).
+    /// Converged when the Lagrangian's gradient with the new Jacobians is below this, scaled
+    /// by the multipliers' mean magnitude as IPOPT does (`max(100, ‖y‖₁/m)/100`).
     pub dual_tolerance: f64,
     /// The QP solver.
     pub qp: QpSettings,
     /// The state estimator in front of the NMPC.
     pub estimator: EstimatorSettings,
+    /// The command dead time, estimated from the flight and compensated.
+    pub dead_time: DeadTimeSettings,
 }
 
 impl Default for NmpcSettings {
@@ -120,6 +123,7 @@ impl Default for NmpcSettings {
             dual_tolerance: 1e-3,
             qp: QpSettings::default(),
             estimator: EstimatorSettings::default(),
+            dead_time: DeadTimeSettings::default(),
         }
     }
 }
@@ -209,6 +213,9 @@ impl NmpcSettings {
             return Err(SettingsError { field, reason });
         }
         if let Err((field, reason)) = self.margin.validate() {
+            return Err(SettingsError { field, reason });
+        }
+        if let Err((field, reason)) = self.dead_time.validate() {
             return Err(SettingsError { field, reason });
         }
         Ok(())

@@ -52,13 +52,47 @@ fn three_and_six_obstacles_with_and_without_noise() {
 }
 
 #[test]
-#[ignore = "issue 17 is open here: seed 0 of the mismatched plant enters r_safe (82 substeps); run with --ignored"]
 fn a_mismatched_plant() {
-    no_violations((0..3).map(|seed| RandomScenario {
-        seed,
-        obstacles: 3,
-        moving: 1,
-        mismatch: true,
-        ..RandomScenario::default()
-    }));
+    // Lag, dead time, drag and wind on the nominal model: the dead time is estimated and
+    // compensated, the residuals feed the margin.
+    no_violations(
+        (0..4)
+            .map(|seed| RandomScenario {
+                seed,
+                obstacles: 3,
+                moving: 1,
+                mismatch: true,
+                ..RandomScenario::default()
+            })
+            .chain((0..2).map(|seed| RandomScenario {
+                seed,
+                obstacles: 6,
+                moving: 2,
+                mismatch: true,
+                ..RandomScenario::default()
+            })),
+    );
+}
+
+fn dead_times(path: &str) -> Vec<u32> {
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../deploy/scenarios")
+        .join(path);
+    let scenario = Scenario::load(&file).expect("scenario");
+    hexa_sim::run_lockstep(&scenario, |_| {})
+        .expect("runs")
+        .ticks
+        .iter()
+        .filter_map(|t| t.telemetry.map(|t| t.dead_time_samples))
+        .collect()
+}
+
+#[test]
+fn the_dead_time_is_found_on_a_delayed_plant_and_none_on_the_exact_one() {
+    // mismatch-sim: 0.1 s of dead time and a 0.15 s lag, one sample of delay and a lag: the
+    // best whole number of samples is 2. paper-sim: the exact model, never any.
+    let mismatched = dead_times("mismatch-sim.toml");
+    let settled = &mismatched[mismatched.len() / 2..];
+    assert!(settled.iter().all(|&d| d == 2), "{:?}", &settled[..20]);
+    assert!(dead_times("paper-sim.toml").iter().all(|&d| d == 0));
 }
