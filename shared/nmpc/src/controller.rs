@@ -372,7 +372,8 @@ impl Nmpc {
         Ok(TickResult { command, telemetry })
     }
 
-    /// Tries `explore_sides` other sides of the obstacle the current iterate passes closest
+    /// Tries `explore_sides` (on a tick whose plan falls short of a sphere, at least
+    /// `sides_when_short`) other sides of the obstacle the current iterate passes closest
     /// ([`sides`](crate::sides)), each from its own warm start with the SQP's iteration limit,
     /// and leaves the cheapest iterate on the nonlinear problem in the guess. True when the
     /// guess holds an iterate (the one it held, or another side's).
@@ -384,6 +385,16 @@ impl Nmpc {
         telemetry: &mut Telemetry,
     ) -> bool {
         let had_iterate = telemetry.outcome != TickOutcome::SolverFailure;
+        let sides = if telemetry.max_slack > self.settings.primal_tolerance {
+            self.settings
+                .explore_sides
+                .max(self.settings.sides_when_short)
+        } else {
+            self.settings.explore_sides
+        };
+        if sides == 0 {
+            return had_iterate;
+        }
         let Some(slot) = self.obstacles.closest_slot(&self.guess.x) else {
             return had_iterate;
         };
@@ -401,7 +412,7 @@ impl Nmpc {
         let mut best_telemetry = *telemetry;
         // The path the sides are taken from: the iterate of the warm start.
         self.origin.clone_from(&self.guess);
-        for i in 0..self.settings.explore_sides {
+        for i in 0..sides {
             let side = Side::ALL[(self.next_side + i) % Side::ALL.len()];
             self.guess.clone_from(&self.origin);
             self.obstacles.move_to_side(slot, side, &mut self.guess.x);
@@ -433,7 +444,7 @@ impl Nmpc {
                 }
             }
         }
-        self.next_side = (self.next_side + self.settings.explore_sides) % Side::ALL.len();
+        self.next_side = (self.next_side + sides) % Side::ALL.len();
         let counters = *telemetry;
         *telemetry = Telemetry {
             sqp_iterations: counters.sqp_iterations,

@@ -84,6 +84,10 @@ pub struct NmpcSettings {
     /// from its own warm start; the cheapest plan is kept. 0 by default in the loop: each side
     /// costs a tick's SQP again, from a harder start (`hexa solve` tries all 3).
     pub explore_sides: usize,
+    /// Other sides tried on a tick whose plan cannot keep out of a sphere (a slack beyond
+    /// `primal_tolerance`), whatever `explore_sides` says (0..=3): the side the plan is on may
+    /// be a trap, and such ticks are rare, so they may cost another SQP.
+    pub sides_when_short: usize,
     /// Wall-time limit per tick \[s\] (ignored on a lockstep clock).
     pub max_solve_time_s: f64,
     /// Converged when the nonlinear constraints are met to this (dynamics defect, obstacle
@@ -118,6 +122,7 @@ impl Default for NmpcSettings {
             obstacle_slots: 4,
             max_sqp_iterations: 2,
             explore_sides: 0,
+            sides_when_short: 1,
             max_solve_time_s: 0.05,
             primal_tolerance: 1e-4,
             dual_tolerance: 1e-3,
@@ -193,6 +198,9 @@ impl NmpcSettings {
         }
         if self.explore_sides > 3 {
             return err("explore_sides", "must be in 0..=3");
+        }
+        if self.sides_when_short > 3 {
+            return err("sides_when_short", "must be in 0..=3");
         }
         if !finite_pos(&[self.max_solve_time_s]) {
             return err("max_solve_time_s", "must be finite and > 0");
