@@ -234,7 +234,7 @@ fn a_random_scenario_is_written_flown_and_benchmarked() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("2 runs: 0 with violations"), "{text}");
+    assert!(text.contains("hexa: 2 runs, 0 with violations"), "{text}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
     assert_eq!(report["runs"].as_array().map(Vec::len), Some(2));
