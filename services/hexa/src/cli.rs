@@ -58,9 +58,42 @@ pub enum Command {
     Sysid(crate::sysid_cmd::SysidArgs),
 }
 
+impl Command {
+    /// Commands that compute and print and hold no sockets or child processes.
+    fn only_writes_output(&self) -> bool {
+        matches!(
+            self,
+            Command::Sim(_)
+                | Command::Solve(_)
+                | Command::Scenario(_)
+                | Command::BenchControl(_)
+                | Command::BenchSolve(_)
+                | Command::Report(_)
+                | Command::Compare(_)
+                | Command::Export(_)
+                | Command::Sysid(_)
+        )
+    }
+}
+
+/// `hexa sim … | head` ends quietly when `head` has read enough, as Unix tools do (SIGPIPE
+/// back to its default action), instead of panicking on the failed write. Only for the
+/// commands above: a service keeps Rust's default (SIGPIPE ignored, a write error instead), so
+/// a closed socket never kills it.
+fn end_quietly_when_the_reader_goes() {
+    // SAFETY: sets the disposition of one signal to its default before any thread starts;
+    // no handler runs Rust code.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// Parses the process arguments and runs the subcommand; errors go to stderr with exit 1.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    if cli.command.only_writes_output() {
+        end_quietly_when_the_reader_goes();
+    }
     let result = match cli.command {
         Command::Sim(args) => crate::sim_cmd::run(&args),
         Command::Run(args) => crate::run_cmd::run(&args),

@@ -277,3 +277,28 @@ fn solve_names_a_bad_obstacle_field() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("obstacles[0].radius = -0.1"), "{err}");
 }
+
+#[test]
+fn an_output_command_whose_reader_has_gone_ends_quietly() {
+    // `hexa sim … | true`: the reader closes before the summary is written. The command ends
+    // on SIGPIPE as Unix tools do, never with a panic.
+    use std::os::unix::process::ExitStatusExt;
+    let scenario =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy/scenarios/clear.toml");
+    let mut child = hexa()
+        .args(["sim", "--quiet"])
+        .arg(&scenario)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("waits");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        out.status.success() || out.status.signal() == Some(13),
+        "{:?}: {stderr}",
+        out.status
+    );
+}
