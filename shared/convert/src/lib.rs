@@ -110,7 +110,10 @@ pub fn telemetry(t: &Telemetry, meta: &TickMeta) -> ControllerTelemetry {
         qp_failures: t.qp_failures,
         obstacles_considered: t.obstacles_considered,
         degraded: u32::from(meta.degraded),
-        reserved: 0,
+        margin_m: t.margin_m,
+        sides_tried: t.sides_tried,
+        side_switched: u32::from(t.side_switched),
+        dead_time_samples: t.dead_time_samples,
     }
 }
 
@@ -150,11 +153,10 @@ pub fn from_telemetry(m: &ControllerTelemetry) -> Option<Telemetry> {
         min_step: 1.0,
         obstacles_considered: m.obstacles_considered,
         obstacles_rejected: 0,
-        // Not carried by the wire message.
-        margin_m: f64::NAN,
-        sides_tried: 0,
-        side_switched: false,
-        dead_time_samples: 0,
+        margin_m: m.margin_m,
+        sides_tried: m.sides_tried,
+        side_switched: m.side_switched != 0,
+        dead_time_samples: m.dead_time_samples,
     })
 }
 
@@ -224,9 +226,9 @@ mod tests {
                 obstacles_considered: 3,
                 obstacles_rejected: 0,
                 margin_m: 0.05,
-                sides_tried: 0,
-                side_switched: false,
-                dead_time_samples: 0,
+                sides_tried: i as u32,
+                side_switched: i % 2 == 1,
+                dead_time_samples: 2,
             };
             let message = telemetry(&sent, &meta());
             assert_eq!(
@@ -234,20 +236,11 @@ mod tests {
                 (7, 9, 1)
             );
             let back = from_telemetry(&message).expect("a solved tick");
-            // The margin is not carried by the wire message.
-            assert!(back.margin_m.is_nan());
             let expected = Telemetry {
                 min_predicted_clearance: sent.min_predicted_clearance.min(1e9),
-                margin_m: 0.0,
                 ..sent
             };
-            assert_eq!(
-                Telemetry {
-                    margin_m: 0.0,
-                    ..back
-                },
-                expected
-            );
+            assert_eq!(back, expected);
         }
     }
 

@@ -44,7 +44,8 @@ pub fn for_topic(topic: TopicName) -> (String, serde_json::Value) {
             "constraint_violation": num(), "min_predicted_clearance": num(),
             "primal_residual": num(), "dual_residual": num(), "obstacle_age_s": num(),
             "outcome": int(), "mode": int(), "sqp_iterations": int(), "qp_iterations": int(),
-            "qp_failures": int(), "obstacles_considered": int(), "degraded": int(), "reserved": int()
+            "qp_failures": int(), "obstacles_considered": int(), "degraded": int(),
+            "margin_m": num(), "sides_tried": int(), "side_switched": int(), "dead_time_samples": int()
         }),
         TopicName::Health => serde_json::json!({
             "stamp_s": num(), "wall_ns": int(), "seq": int(), "received": int(),
@@ -110,7 +111,10 @@ mod tests {
                 qp_failures: 0,
                 obstacles_considered: 0,
                 degraded: 0,
-                reserved: 0,
+                margin_m: 0.0,
+                sides_tried: 0,
+                side_switched: 0,
+                dead_time_samples: 0,
             }),
             TopicName::Health => {
                 serde_json::to_value(Health::new(ServiceKind::PlantSim, HealthState::Ok, 1, 0.0))

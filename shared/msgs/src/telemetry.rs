@@ -49,6 +49,8 @@ pub struct ControllerTelemetry {
     pub dual_residual: f64,
     /// Age of the obstacle data used \[s\].
     pub obstacle_age_s: f64,
+    /// The margin planned beyond `r_i + r_safe` at the first stage \[m\].
+    pub margin_m: f64,
     /// [`SolveOutcome`] code.
     pub outcome: u32,
     /// [`crate::CommandMode`] code of the command sent.
@@ -63,8 +65,12 @@ pub struct ControllerTelemetry {
     pub obstacles_considered: u32,
     /// 1 when the controller runs degraded (stale obstacles).
     pub degraded: u32,
-    /// Reserved, zero.
-    pub reserved: u32,
+    /// Other sides of an obstacle tried this tick.
+    pub sides_tried: u32,
+    /// 1 when the plan passes an obstacle on another side than its warm start.
+    pub side_switched: u32,
+    /// The command dead time compensated \[samples\].
+    pub dead_time_samples: u32,
 }
 
 impl ControllerTelemetry {

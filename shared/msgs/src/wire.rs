@@ -7,8 +7,9 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 /// The wire schema version; a decoder refuses any other. 2: the health message carries the
-/// plant's control-loop latency.
-pub const SCHEMA_VERSION: u16 = 2;
+/// plant's control-loop latency. 3: the telemetry carries the margin, the sides tried and the
+/// dead time.
+pub const SCHEMA_VERSION: u16 = 3;
 
 /// What every message type provides.
 pub trait Message:

@@ -78,6 +78,19 @@ const TELEMETRY_COLUMNS: &[(&str, &str)] = &[
     ("qp_failures", "QPs that failed"),
     ("obstacles_considered", "obstacles in the QP's slots"),
     ("degraded", "1 when running degraded (stale obstacles)"),
+    (
+        "margin_m",
+        "margin planned beyond r_i + r_safe at the first stage [m]",
+    ),
+    ("sides_tried", "other sides of an obstacle tried"),
+    (
+        "side_switched",
+        "1 when the plan passes an obstacle on another side than its warm start",
+    ),
+    (
+        "dead_time_samples",
+        "command dead time compensated [samples]",
+    ),
 ];
 
 const HEALTH_COLUMNS: &[(&str, &str)] = &[
@@ -250,6 +263,10 @@ fn telemetry_rows(log: &Log) -> String {
                 &t.qp_failures,
                 &t.obstacles_considered,
                 &t.degraded,
+                &t.margin_m,
+                &t.sides_tried,
+                &t.side_switched,
+                &t.dead_time_samples,
             ],
         );
     }
