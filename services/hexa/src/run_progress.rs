@@ -68,7 +68,7 @@ mod tests {
             "min_predicted_clearance": 1.0, "primal_residual": 0.0, "dual_residual": 0.0,
             "obstacle_age_s": 0.0, "outcome": 0, "mode": 0, "sqp_iterations": 1,
             "qp_iterations": 9, "qp_failures": 0, "obstacles_considered": 3, "degraded": 0,
-            "reserved": 0
+            "margin_m": 0.05, "sides_tried": 0, "side_switched": 0, "dead_time_samples": 0
         }))
         .expect("telemetry")
     }
