@@ -59,15 +59,14 @@ pub enum Command {
 }
 
 impl Command {
-    /// Commands that compute and print and hold no sockets or child processes.
+    /// Commands that compute and print and hold no sockets or child processes (not the
+    /// benches: a peer controller that dies must end them with a message, not a signal).
     fn only_writes_output(&self) -> bool {
         matches!(
             self,
             Command::Sim(_)
                 | Command::Solve(_)
                 | Command::Scenario(_)
-                | Command::BenchControl(_)
-                | Command::BenchSolve(_)
                 | Command::Report(_)
                 | Command::Compare(_)
                 | Command::Export(_)

@@ -22,6 +22,9 @@ use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
+/// How long a peer that stopped answering is given to exit before it is killed.
+pub const EXIT_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// A controller process and the scenario whose reference it is given.
 pub struct ExternalController {
     child: Child,
@@ -133,20 +136,34 @@ impl ExternalController {
         match self.stdout.read_line(&mut self.line) {
             Ok(0) => Err(self.died("it closed its output".into())),
             Ok(_) => serde_json::from_str(&self.line).map_err(|e| {
-                SimError::External(format!("its answer is not the protocol's: {e}: {}", {
+                SimError::External(format!(
+                    "{}: its answer is not the protocol's: {e}: {}",
+                    self.name,
                     self.line.trim()
-                }))
+                ))
             }),
             Err(e) => Err(self.died(format!("reading from it: {e}"))),
         }
     }
 
-    /// The error for a process that stopped answering, with its exit status once it is known.
+    /// The error for a process that stopped answering, with its exit status: it is given
+    /// [`EXIT_GRACE`] to exit, then killed (a peer that closed its pipes but hangs on).
     fn died(&mut self, what: String) -> SimError {
-        let status = self
-            .child
-            .wait()
-            .map_or_else(|e| e.to_string(), |s| s.to_string());
+        let deadline = std::time::Instant::now() + EXIT_GRACE;
+        let status = loop {
+            match self.child.try_wait() {
+                Ok(Some(s)) => break s.to_string(),
+                Ok(None) if std::time::Instant::now() < deadline => {
+                    std::thread::sleep(std::time::Duration::from_millis(10));
+                }
+                Ok(None) => {
+                    let _ = self.child.kill();
+                    let _ = self.child.wait();
+                    break format!("still running after {EXIT_GRACE:?}: killed");
+                }
+                Err(e) => break e.to_string(),
+            }
+        };
         SimError::External(format!("{}: {what} ({status})", self.name))
     }
 }
