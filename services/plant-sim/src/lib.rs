@@ -13,6 +13,10 @@
 //! figures at the end and publishes them in every heartbeat, so the log and `hexa run`'s
 //! summary and metrics have them.
 //!
+//! **As a MAVLink vehicle** (`--mavlink ENDPOINT`): a simulated PX4 flies the plant and
+//! speaks MAVLink 2 instead of reading `command` and publishing `state` (see
+//! `mavlink_vehicle.rs` and `autopilot.rs`); `true_state` and `health` stay on the bus.
+//!
 //! **Clocks**: `lockstep` publishes state k and waits for the command answering it before
 //! integrating the period (a missing answer after `--lockstep-wait-s` wall seconds counts as
 //! a timeout: hover); `realtime` paces substeps on the wall clock (× `--speed`) and applies the
@@ -22,8 +26,12 @@
 
 #![warn(missing_docs)]
 
+mod autopilot;
 mod loop_latency;
+mod mavlink_vehicle;
 mod pacer;
+
+pub use mavlink_vehicle::MavlinkArgs;
 
 use hexa_bus::{Bus, topics};
 use hexa_model::Input;
@@ -55,6 +63,9 @@ pub struct Args {
     /// Seconds to stay after the last message so subscribers can drain.
     #[arg(long, default_value_t = 1.0)]
     pub linger_s: f64,
+    /// The simulated autopilot (MAVLink instead of the bus).
+    #[command(flatten)]
+    pub mavlink: MavlinkArgs,
 }
 
 /// What the watchdog decided.
@@ -115,6 +126,9 @@ fn health_state(failsafe: bool) -> HealthState {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     hexa_bus::quiet_iceoryx_logs();
     args.common.validate()?;
+    if let Some(endpoint) = &args.mavlink.mavlink {
+        return mavlink_vehicle::run(args, endpoint);
+    }
     let stop = StopFlag::install()?;
     let scenario = hexa_scenario::Scenario::load(&args.common.scenario)?;
     let bus = Bus::open(
