@@ -51,6 +51,9 @@ pub enum Command {
     Logger(hexa_logger::Args),
     /// Forward topics between this host's iceoryx2 domain and Zenoh (the hexa-bridge service).
     Bridge(hexa_bridge::Args),
+    /// Link hexa to a PX4 or ArduPilot autopilot over MAVLink 2 (also the `vehicle-link`
+    /// binary).
+    VehicleLink(hexa_vehicle_link::Args),
     /// Measure one-way latency between processes over iceoryx2, Zenoh and the bridge.
     BenchTransport(crate::bench_transport::BenchArgs),
     /// Identify the velocity dynamics (DMDc, Euler–Lagrange) from a log or CSV, validate on
@@ -109,6 +112,7 @@ pub fn main() -> ExitCode {
         Command::ObstacleGen(args) => hexa_obstacle_gen::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Controller(args) => hexa_controller::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Logger(args) => hexa_logger::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::VehicleLink(args) => hexa_vehicle_link::run(&args).map(|()| ExitCode::SUCCESS),
         Command::BenchTransport(args) => crate::bench_transport::run(&args),
         Command::Sysid(args) => crate::sysid_cmd::run(&args),
     };

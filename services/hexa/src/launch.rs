@@ -27,6 +27,15 @@ pub struct StackSpec {
     pub extra: BTreeMap<ServiceName, Vec<String>>,
 }
 
+/// The vehicle-link's UDP address, from its `ready` line (`… (local 127.0.0.1:PORT) …`): the
+/// link binds an OS-assigned port and says which.
+pub fn local_address(ready: &str) -> Option<String> {
+    let rest = ready.split("(local ").nth(1)?;
+    let addr = rest.split(')').next()?;
+    addr.parse::<std::net::SocketAddr>().ok()?;
+    Some(addr.to_string())
+}
+
 impl StackSpec {
     /// The command line of `service`: `hexa <service> <flags>`' arguments, subcommand first.
     pub fn argv(&self, service: ServiceName) -> Vec<String> {
@@ -39,6 +48,19 @@ impl StackSpec {
                     v.extend(["--scenario".into(), scenario]);
                 }
             }
+            ServiceName::VehicleLink => v.extend([
+                "--scenario".into(),
+                scenario,
+                "--speed".into(),
+                self.speed.to_string(),
+                // A simulated autopilot: it boots when the scenario starts, on loopback.
+                "--mavlink".into(),
+                "udpin:127.0.0.1:0".into(),
+                "--time-origin".into(),
+                "boot".into(),
+                "--arm".into(),
+                "--offboard".into(),
+            ]),
             _ => v.extend([
                 "--scenario".into(),
                 scenario,
@@ -80,7 +102,7 @@ mod tests {
     #[test]
     fn every_services_command_line_parses() {
         let s = spec();
-        for name in ServiceName::START_ORDER {
+        for name in ServiceName::START_ORDER_MAVLINK {
             let mut argv = vec!["hexa".to_string()];
             argv.extend(s.argv(name));
             let cli = crate::cli::Cli::try_parse_from(&argv)
@@ -94,6 +116,18 @@ mod tests {
             s.argv(ServiceName::Logger)
                 .contains(&"--scenario".to_string())
         );
+    }
+
+    #[test]
+    fn the_links_address_is_read_from_its_ready_line() {
+        assert_eq!(
+            local_address(
+                "ready: vehicle-link on MAVLink udpin:127.0.0.1:0 (local 127.0.0.1:40211), system 1"
+            )
+            .as_deref(),
+            Some("127.0.0.1:40211")
+        );
+        assert_eq!(local_address("ready: vehicle-link (local -)"), None);
     }
 
     #[test]

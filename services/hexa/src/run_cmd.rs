@@ -41,11 +41,23 @@ pub struct RunArgs {
     /// Extra random obstacles (stress), passed to obstacle-gen.
     #[arg(long, default_value_t = 0)]
     pub random_obstacles: usize,
+    /// Fly the vehicle through this link instead of the bus: `mavlink` starts the plant as a
+    /// simulated PX4 and a vehicle-link that arms it and enters offboard, over UDP on
+    /// loopback (real time only).
+    #[arg(long, value_enum)]
+    pub vehicle_link: Option<VehicleLinkKind>,
     /// Real time: hold the kernel's CPU wake-up latency request (/dev/cpu_dma_latency) at this
     /// many µs for the run (0: idle CPUs poll; on a VM they then never halt to the hypervisor,
     /// whose wake-ups dominate the latency tail). Needs root; idle cores spin while it holds.
     #[arg(long, value_name = "US")]
     pub cpu_wakeup_latency_us: Option<u32>,
+}
+
+/// How `hexa run` reaches the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum VehicleLinkKind {
+    /// MAVLink 2 through the vehicle-link service.
+    Mavlink,
 }
 
 /// A supervised service.
@@ -68,13 +80,14 @@ impl Service {
         }
     }
 
-    fn start(&mut self) -> anyhow::Result<()> {
+    /// Starts it and returns its `ready` line.
+    fn start(&mut self) -> anyhow::Result<String> {
         // Each service is its own process: this executable's subcommand of the same name (the
         // stand-alone binaries run the same code).
         let mut p = Proc::spawn(self.name.as_str(), &self.args)?;
-        p.wait_line("ready", Duration::from_secs(30))?;
+        let ready = p.wait_line("ready", Duration::from_secs(30))?;
         self.proc = Some(p);
-        Ok(())
+        Ok(ready)
     }
 
     /// True when a failed exit may be answered with a restart.
@@ -131,7 +144,22 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
             vec!["--random".into(), a.random_obstacles.to_string()],
         )]),
     };
-    let mut services = ServiceName::START_ORDER.map(|name| Service::new(&spec, name));
+    let mavlink = a.vehicle_link == Some(VehicleLinkKind::Mavlink);
+    if mavlink && a.clock != Clock::Realtime {
+        bail!("--vehicle-link mavlink flies in real time: drop --clock lockstep");
+    }
+    let (start_order, stop_order): (&[ServiceName], &[ServiceName]) = if mavlink {
+        (
+            &ServiceName::START_ORDER_MAVLINK,
+            &ServiceName::STOP_ORDER_MAVLINK,
+        )
+    } else {
+        (&ServiceName::START_ORDER, &ServiceName::STOP_ORDER)
+    };
+    let mut services: Vec<Service> = start_order
+        .iter()
+        .map(|&name| Service::new(&spec, name))
+        .collect();
     eprintln!(
         "hexa run: {} ({:?} clock, speed {}), log {}",
         scenario.spec.name,
@@ -139,8 +167,24 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         a.speed,
         log.display()
     );
+    let mut link_addr = None;
     for s in services.iter_mut() {
-        s.start().with_context(|| format!("starting {}", s.name))?;
+        if s.name == ServiceName::PlantSim
+            && let Some(addr) = &link_addr
+        {
+            s.args
+                .extend(["--mavlink".into(), format!("udpout:{addr}")]);
+        }
+        let ready = s.start().with_context(|| format!("starting {}", s.name))?;
+        if s.name == ServiceName::VehicleLink {
+            let addr = crate::launch::local_address(&ready)
+                .with_context(|| format!("reading the vehicle-link's address from {ready:?}"))?;
+            // A restarted link binds the same port, where the vehicle sends.
+            for arg in s.args.iter_mut().filter(|a| a.starts_with("udpin:")) {
+                *arg = format!("udpin:{addr}");
+            }
+            link_addr = Some(addr);
+        }
     }
     // Watch the telemetry for progress.
     let bus = Bus::open(
@@ -214,7 +258,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         eprintln!();
     }
     // Stop the others, the logger last so it records everything.
-    for name in ServiceName::STOP_ORDER {
+    for &name in stop_order {
         if let Some(s) = services.iter_mut().find(|s| s.name == name)
             && let Some(p) = s.proc.take()
         {

@@ -19,7 +19,7 @@
 use hexa_mavlink::dialect::{MavCmd, MavMessage, MavResult};
 use hexa_mavlink::frames::command_from_setpoint;
 use hexa_mavlink::messages::{body_velocity_of, command_ack};
-use hexa_mavlink::{FlightMode, Firmware, MavHeader};
+use hexa_mavlink::{Firmware, FlightMode, MavHeader};
 use hexa_model::{Input, State, wrap_angle};
 use std::collections::{BTreeMap, VecDeque};
 
@@ -130,11 +130,16 @@ impl Autopilot {
     }
 
     /// Handles one frame at simulated time `t` with the vehicle at `x`; returns the replies.
-    pub fn handle(&mut self, t: f64, x: &State, header: &MavHeader, msg: &MavMessage) -> Vec<MavMessage> {
+    pub fn handle(
+        &mut self,
+        t: f64,
+        x: &State,
+        header: &MavHeader,
+        msg: &MavMessage,
+    ) -> Vec<MavMessage> {
         let to = (header.system_id.min(255) as u8, header.component_id);
-        let ours = |sys: u8, comp: u8| {
-            sys == self.system_id && (comp == 0 || comp == self.component_id)
-        };
+        let ours =
+            |sys: u8, comp: u8| sys == self.system_id && (comp == 0 || comp == self.component_id);
         match msg {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
                 if !ours(sp.target_system, sp.target_component) {
@@ -161,7 +166,8 @@ impl Autopilot {
                     return Vec::new();
                 }
                 self.counts.commands += 1;
-                let result = self.command(t, x, c.command, [c.param1, c.param2, c.param3, c.param7]);
+                let result =
+                    self.command(t, x, c.command, [c.param1, c.param2, c.param3, c.param7]);
                 vec![command_ack(to, c.command, result)]
             }
             _ => Vec::new(),
@@ -211,7 +217,11 @@ impl Autopilot {
                 if !self.armed {
                     return MavResult::MAV_RESULT_DENIED;
                 }
-                let alt = if p[3].is_finite() { f64::from(p[3]) } else { 2.5 };
+                let alt = if p[3].is_finite() {
+                    f64::from(p[3])
+                } else {
+                    2.5
+                };
                 self.target = [x[0], x[1], x[2] + alt, x[3]];
                 self.mode = FlightMode::Takeoff;
                 MavResult::MAV_RESULT_ACCEPTED
@@ -263,7 +273,11 @@ impl Autopilot {
     /// rotated into the heading frame and bounded.
     fn position_loop(&self, x: &State) -> Input {
         let (s, c) = x[3].sin_cos();
-        let e = [self.target[0] - x[0], self.target[1] - x[1], self.target[2] - x[2]];
+        let e = [
+            self.target[0] - x[0],
+            self.target[1] - x[1],
+            self.target[2] - x[2],
+        ];
         let mut v = [HOLD_GAIN * e[0], HOLD_GAIN * e[1], HOLD_GAIN * e[2]];
         let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         if n > HOLD_VEL_MAX {
@@ -282,7 +296,11 @@ impl Autopilot {
 /// PX4's velocity and yaw-rate limits.
 fn bounded(u: &Input) -> Input {
     let xy = (u[0] * u[0] + u[1] * u[1]).sqrt();
-    let k = if xy > XY_VEL_MAX { XY_VEL_MAX / xy } else { 1.0 };
+    let k = if xy > XY_VEL_MAX {
+        XY_VEL_MAX / xy
+    } else {
+        1.0
+    };
     Input::new(
         u[0] * k,
         u[1] * k,
@@ -328,7 +346,10 @@ mod tests {
         let mut ap = Autopilot::new(1, 1, OFFBOARD_LOSS_S);
         let x = State::zeros();
         let offboard = set_mode((1, 1), Firmware::Px4, FlightMode::Offboard).expect("px4");
-        assert_eq!(ack(&ap.handle(0.0, &x, &GCS, &arm((1, 1), true))), MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(
+            ack(&ap.handle(0.0, &x, &GCS, &arm((1, 1), true))),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
         assert_eq!(
             ack(&ap.handle(0.0, &x, &GCS, &offboard)),
             MavResult::MAV_RESULT_TEMPORARILY_REJECTED
@@ -336,7 +357,10 @@ mod tests {
         for k in 0..5 {
             ap.handle(0.1 * k as f64, &x, &GCS, &setpoint(1.0));
         }
-        assert_eq!(ack(&ap.handle(0.45, &x, &GCS, &offboard)), MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(
+            ack(&ap.handle(0.45, &x, &GCS, &offboard)),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
         assert_eq!(ap.input(0.5, &x)[0], 1.0);
         // The setpoint goes stale: hold after COM_OF_LOSS_T, at the position of that moment.
         assert_eq!(ap.input(0.4 + OFFBOARD_LOSS_S - 0.01, &x)[0], 1.0);

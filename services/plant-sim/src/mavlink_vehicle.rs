@@ -14,11 +14,11 @@ use crate::pacer::Pacer;
 use anyhow::{Context, bail};
 use hexa_bus::{Bus, topics};
 use hexa_mavlink::dialect::{
-    ATTITUDE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, MavAutopilot, MavMessage,
-    MavModeFlag, MavState, MavSysStatusSensor, MavType, SYS_STATUS_DATA,
+    ATTITUDE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, MavAutopilot, MavMessage, MavModeFlag,
+    MavState, MavSysStatusSensor, MavType, SYS_STATUS_DATA,
 };
 use hexa_mavlink::frames::ned_state;
-use hexa_mavlink::{Endpoint, FlightMode, Firmware, LinkConfig, SigningKey};
+use hexa_mavlink::{Endpoint, Firmware, FlightMode, LinkConfig, SigningKey};
 use hexa_msgs::{HealthState, ServiceKind, StateSource, VehicleState};
 use hexa_service::{Clock, Heartbeat, StopFlag};
 use hexa_sim::PlantRunner;
@@ -128,7 +128,7 @@ fn sys_status() -> MavMessage {
 /// The MAVLink link's counters as the health message carries them: frames decoded, and every
 /// frame refused by the scan or the autopilot (setpoints with NaN or the wrong frame or mask,
 /// frames addressed to another system) as malformed.
-fn link_stats(rx: &hexa_mavlink::LinkReceiver, ap: &Autopilot) -> hexa_bus::LinkStats {
+fn link_stats(rx: &hexa_mavlink::FrameChannel, ap: &Autopilot) -> hexa_bus::LinkStats {
     let scan = rx.counts();
     let c = ap.counts();
     hexa_bus::LinkStats {
@@ -159,14 +159,19 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
         Some(p) => Some(SigningKey::load(p)?),
         None => None,
     };
-    let (tx, mut rx) = hexa_mavlink::open(&LinkConfig {
+    let (tx, rx) = hexa_mavlink::open(&LinkConfig {
         endpoint: endpoint.clone(),
         system_id: m.mavlink_system_id,
         component_id: m.mavlink_component_id,
         signing,
     })?;
+    let rx = rx.spawn()?;
     let mut plant = PlantRunner::new(&scenario)?;
-    let mut ap = Autopilot::new(m.mavlink_system_id, m.mavlink_component_id, m.offboard_loss_s);
+    let mut ap = Autopilot::new(
+        m.mavlink_system_id,
+        m.mavlink_component_id,
+        m.offboard_loss_s,
+    );
     let period = scenario.spec.run.period_s;
     let h = plant.substep_s();
     let substeps = plant.substeps_per_period();
@@ -233,9 +238,11 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
             // Frames until the substep is due; each takes effect from the next substep.
             let due = pacer.wall_at(now_s + h);
             while let Some(wait) = due.checked_duration_since(Instant::now()) {
-                let frames = rx.recv(wait.max(Duration::from_micros(50)))?;
+                let Some(f) = rx.recv_timeout(wait)? else {
+                    break;
+                };
                 let x = plant.true_sample().x;
-                for f in frames {
+                {
                     let mode_before = (ap.armed(), ap.mode());
                     for reply in ap.handle(now_s, &x, &f.header, &f.message) {
                         send(&reply)?;

@@ -348,7 +348,12 @@ mod tests {
             assert_eq!(e.to_string(), s);
             assert!(mavlink::ConnectionAddress::parse_address(s).is_ok(), "{s}");
         }
-        for bad in ["udp:1.2.3.4:5", "udpin:14540", "serial:/dev/tty:fast", "udpin::1"] {
+        for bad in [
+            "udp:1.2.3.4:5",
+            "udpin:14540",
+            "serial:/dev/tty:fast",
+            "udpin::1",
+        ] {
             assert!(bad.parse::<Endpoint>().is_err(), "{bad}");
         }
     }

@@ -184,7 +184,10 @@ mod tests {
             ];
             assert!(close(&hexa_state(&ned_state(&x)), &x), "{x:?}");
             let u = [x[4], x[5], x[6], x[7]];
-            assert!(close(&command_from_setpoint(&setpoint_from_command(&u)), &u));
+            assert!(close(
+                &command_from_setpoint(&setpoint_from_command(&u)),
+                &u
+            ));
             let v = Vector3::new(x[0], x[1], x[2]);
             assert!(close(enu_to_ned(ned_to_enu(v)).as_slice(), v.as_slice()));
             assert!((wrap(yaw_ned_to_enu(yaw_enu_to_ned(x[3])) - x[3])).abs() < EPS);

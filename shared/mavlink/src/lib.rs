@@ -27,10 +27,10 @@ pub mod messages;
 pub mod modes;
 mod scanner;
 
+pub use endpoint::{BadEndpoint, Endpoint};
+pub use link::{FrameChannel, LinkConfig, LinkError, LinkReceiver, LinkSender, SigningKey, open};
+pub use mavlink::MavHeader;
 /// The dialect: `ardupilotmega`, a superset of `common`.
 pub use mavlink::dialects::ardupilotmega as dialect;
-pub use endpoint::{BadEndpoint, Endpoint};
-pub use link::{LinkConfig, LinkError, LinkReceiver, LinkSender, SigningKey, open};
-pub use modes::{FlightMode, Firmware};
+pub use modes::{Firmware, FlightMode};
 pub use scanner::{Frame, FrameScanner, ScanCounts, encode};
-pub use mavlink::MavHeader;

@@ -61,13 +61,13 @@ impl SigningKey {
         let hex = text.trim();
         if hex.len() != 64 || !hex.chars().all(|c| c.is_ascii_hexdigit()) {
             return Err(err(
-                "expected 64 hexadecimal digits (or 32 raw bytes)".into(),
+                "expected 64 hexadecimal digits (or 32 raw bytes)".into()
             ));
         }
         let mut k = [0u8; 32];
         for (i, byte) in k.iter_mut().enumerate() {
-            *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16)
-                .map_err(|e| err(e.to_string()))?;
+            *byte =
+                u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|e| err(e.to_string()))?;
         }
         Ok(Self(k))
     }
@@ -206,5 +206,77 @@ impl LinkReceiver {
     /// What the scan has seen.
     pub fn counts(&self) -> ScanCounts {
         self.scanner.counts()
+    }
+
+    /// Moves the receiver to a thread of its own that forwards every frame to the returned
+    /// channel, whose `recv_timeout` wakes within microseconds of a frame's arrival (a socket's
+    /// own read timeout is rounded to the kernel's tick, milliseconds).
+    pub fn spawn(mut self) -> io::Result<FrameChannel> {
+        let (send, frames) = std::sync::mpsc::channel();
+        let counts = Arc::new(std::sync::Mutex::new(ScanCounts::default()));
+        let error = Arc::new(std::sync::Mutex::new(None));
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (c, e, st) = (counts.clone(), error.clone(), stop.clone());
+        std::thread::Builder::new()
+            .name("mavlink-rx".into())
+            .spawn(move || {
+                while !st.load(Ordering::Relaxed) {
+                    match self.recv(Duration::from_millis(50)) {
+                        Ok(frames) => {
+                            *c.lock().unwrap_or_else(|e| e.into_inner()) = self.counts();
+                            for f in frames {
+                                if send.send(f).is_err() {
+                                    return;
+                                }
+                            }
+                        }
+                        Err(err) => {
+                            *e.lock().unwrap_or_else(|e| e.into_inner()) = Some(err);
+                            return;
+                        }
+                    }
+                }
+            })?;
+        Ok(FrameChannel {
+            frames,
+            counts,
+            error,
+            stop,
+        })
+    }
+}
+
+/// Frames from a receiver running on its own thread ([`LinkReceiver::spawn`]).
+pub struct FrameChannel {
+    frames: std::sync::mpsc::Receiver<Frame>,
+    counts: Arc<std::sync::Mutex<ScanCounts>>,
+    error: Arc<std::sync::Mutex<Option<io::Error>>>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl FrameChannel {
+    /// The next frame, waiting at most `timeout`; an error when the transport failed.
+    pub fn recv_timeout(&self, timeout: Duration) -> io::Result<Option<Frame>> {
+        match self.frames.recv_timeout(timeout) {
+            Ok(f) => Ok(Some(f)),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(None),
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => Err(self
+                .error
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .take()
+                .unwrap_or_else(|| io::Error::other("the MAVLink receiver stopped"))),
+        }
+    }
+
+    /// What the scan has seen.
+    pub fn counts(&self) -> ScanCounts {
+        *self.counts.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Drop for FrameChannel {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
     }
 }

@@ -7,7 +7,7 @@ use crate::dialect::{
     SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use crate::frames::FrdVelocity;
-use crate::modes::{FlightMode, Firmware};
+use crate::modes::{Firmware, FlightMode};
 use nalgebra::Vector3;
 
 /// The type mask of a velocity-and-yaw-rate setpoint: position, acceleration and yaw ignored

@@ -60,7 +60,10 @@ pub const fn px4_custom_mode(main: u8, sub: u8) -> u32 {
 
 /// PX4's (main, sub) of a `custom_mode`.
 pub const fn px4_main_sub(custom_mode: u32) -> (u8, u8) {
-    (((custom_mode >> 16) & 0xff) as u8, (custom_mode >> 24) as u8)
+    (
+        ((custom_mode >> 16) & 0xff) as u8,
+        (custom_mode >> 24) as u8,
+    )
 }
 
 impl FlightMode {
@@ -98,7 +101,9 @@ impl FlightMode {
             (Firmware::Px4, FlightMode::Takeoff) => {
                 Some(px4_custom_mode(PX4_MAIN_AUTO, PX4_AUTO_TAKEOFF))
             }
-            (Firmware::Px4, FlightMode::Land) => Some(px4_custom_mode(PX4_MAIN_AUTO, PX4_AUTO_LAND)),
+            (Firmware::Px4, FlightMode::Land) => {
+                Some(px4_custom_mode(PX4_MAIN_AUTO, PX4_AUTO_LAND))
+            }
             (Firmware::Px4, FlightMode::ReturnToLaunch) => {
                 Some(px4_custom_mode(PX4_MAIN_AUTO, PX4_AUTO_RTL))
             }
@@ -136,7 +141,9 @@ impl FlightMode {
             }
         };
         match firmware {
-            Firmware::Px4 => FlightMode::decode(firmware, px4_custom_mode(byte(param2), byte(param3))),
+            Firmware::Px4 => {
+                FlightMode::decode(firmware, px4_custom_mode(byte(param2), byte(param3)))
+            }
             _ => FlightMode::decode(firmware, u32::from(byte(param2))),
         }
     }
@@ -188,7 +195,10 @@ mod tests {
                 assert_eq!(FlightMode::from_set_mode_params(fw, p2, p3), back);
             }
         }
-        assert_eq!(FlightMode::decode(Firmware::ArduPilot, 4), FlightMode::Offboard);
+        assert_eq!(
+            FlightMode::decode(Firmware::ArduPilot, 4),
+            FlightMode::Offboard
+        );
         assert_eq!(
             FlightMode::from_set_mode_params(Firmware::Px4, f32::NAN, 0.0),
             FlightMode::Other(px4_custom_mode(255, 0))

@@ -71,7 +71,7 @@ pub struct FrameScanner {
 /// What one look at the front of the buffer found.
 enum Front {
     /// A decoded frame of this many bytes.
-    Frame(Frame, usize),
+    Frame(Box<Frame>, usize),
     /// A rejected frame or marker of this many bytes (already counted).
     Skip(usize),
     /// A frame that needs more bytes.
@@ -112,7 +112,7 @@ impl FrameScanner {
             start += marker;
             match self.front(start, signing) {
                 Front::Frame(f, len) => {
-                    out.push(f);
+                    out.push(*f);
                     start += len;
                 }
                 Front::Skip(len) => start += len,
@@ -158,7 +158,11 @@ impl FrameScanner {
             + header_len
             + payload_len
             + consts::CHECKSUM_SIZE
-            + if signed { consts::v2::SIGNATURE_SIZE } else { 0 };
+            + if signed {
+                consts::v2::SIGNATURE_SIZE
+            } else {
+                0
+            };
         if b.len() < len {
             return Front::Incomplete;
         }
@@ -185,7 +189,7 @@ impl FrameScanner {
             Ok(message) => {
                 self.counts.frames += 1;
                 Front::Frame(
-                    Frame {
+                    Box::new(Frame {
                         header: MavHeader {
                             system_id: raw.system_id(),
                             component_id: raw.component_id(),
@@ -193,7 +197,7 @@ impl FrameScanner {
                         },
                         message,
                         signed,
-                    },
+                    }),
                     len,
                 )
             }
@@ -275,9 +279,8 @@ mod tests {
     #[test]
     fn with_signing_only_frames_signed_with_the_key_pass() {
         let key = [7u8; 32];
-        let sign = |k: [u8; 32]| {
-            SigningData::from_config(mavlink::SigningConfig::new(k, 0, true, false))
-        };
+        let sign =
+            |k: [u8; 32]| SigningData::from_config(mavlink::SigningConfig::new(k, 0, true, false));
         let tx = sign(key);
         let rx = sign(key);
         let mut s = FrameScanner::new();
@@ -310,7 +313,7 @@ mod tests {
             if let Some(b) = v.get_mut(0) {
                 *b = STX_V2;
             }
-            s.feed(&v, x % 2 == 0, None);
+            s.feed(&v, x.is_multiple_of(2), None);
         }
     }
 }

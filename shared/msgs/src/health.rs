@@ -19,6 +19,8 @@ code_enum!(
         Bridge = 4,
         /// The launcher and supervisor.
         Launcher = 5,
+        /// The MAVLink link to an autopilot.
+        VehicleLink = 6,
     }
 );
 

@@ -12,6 +12,8 @@ pub enum ServiceName {
     ObstacleGen,
     /// The simulated vehicle.
     PlantSim,
+    /// The MAVLink link to an autopilot (stacks that fly through MAVLink).
+    VehicleLink,
 }
 
 /// What a supervisor does when a service exits with an error.
@@ -44,6 +46,25 @@ impl ServiceName {
         ServiceName::Logger,
     ];
 
+    /// Start order of a stack flying through MAVLink: the link before the vehicle (a simulated
+    /// autopilot), so the link hears its first heartbeat.
+    pub const START_ORDER_MAVLINK: [ServiceName; 5] = [
+        ServiceName::Logger,
+        ServiceName::Controller,
+        ServiceName::ObstacleGen,
+        ServiceName::VehicleLink,
+        ServiceName::PlantSim,
+    ];
+
+    /// Stop order of a stack flying through MAVLink: the vehicle first, then the link.
+    pub const STOP_ORDER_MAVLINK: [ServiceName; 5] = [
+        ServiceName::PlantSim,
+        ServiceName::VehicleLink,
+        ServiceName::Controller,
+        ServiceName::ObstacleGen,
+        ServiceName::Logger,
+    ];
+
     /// The subcommand and binary name.
     pub const fn as_str(self) -> &'static str {
         match self {
@@ -51,6 +72,7 @@ impl ServiceName {
             ServiceName::Controller => "controller",
             ServiceName::ObstacleGen => "obstacle-gen",
             ServiceName::PlantSim => "plant-sim",
+            ServiceName::VehicleLink => "vehicle-link",
         }
     }
 

@@ -1,0 +1,351 @@
+//! The vehicle link (issue 16) against MAVLink implementations nobody here wrote, and the
+//! whole stack flown through MAVLink: real processes, real UDP sockets on loopback.
+//!
+//! * pymavlink as the autopilot: a Python vehicle (`tests/python/pymavlink_autopilot.py`)
+//!   sends a PX4 heartbeat and telemetry and records what the link sends — frame, type mask,
+//!   signs, rate, nothing before arming is permitted, zero velocity then silence when the
+//!   commands stop or the controller is killed;
+//! * `hexa run --vehicle-link mavlink`: paper-sim through the simulated PX4, 0 violations and
+//!   the lockstep run's tracking within 10 %.
+
+use hexa_bus::{Bus, topics};
+use hexa_msgs::{CommandMode, VelocityCommand};
+use hexa_tests::observe::iceoryx;
+use hexa_tests::python::PythonEnv;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+const PYMAVLINK: &[&str] = &["pymavlink==2.4.50"];
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("repo root")
+        .to_path_buf()
+}
+
+fn wall_s() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .expect("clock")
+        .as_secs_f64()
+}
+
+/// The pymavlink autopilot, started; returns it and its UDP port.
+fn python_vehicle(py: &PythonEnv, out: &Path, extra: &[&str]) -> (Child, u16) {
+    let mut child = Command::new("python3")
+        .arg(repo().join("tests/python/pymavlink_autopilot.py"))
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .env("PYTHONPATH", py.site())
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("python3");
+    let mut line = String::new();
+    let stdout = child.stdout.take().expect("stdout");
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line)
+        .expect("the vehicle's port");
+    let port = line
+        .trim()
+        .strip_prefix("port ")
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("expected `port N`, got {line:?}"));
+    (child, port)
+}
+
+fn records(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out).expect("the vehicle's record"))
+        .expect("JSON")
+}
+
+fn f(v: &serde_json::Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+fn link(domain: &str, port: u16, extra: &[&str]) -> hexa::procs::Proc {
+    let scenario = repo().join("deploy/scenarios/paper-sim.toml");
+    let mut args = vec![
+        "vehicle-link".to_string(),
+        "--scenario".into(),
+        scenario.display().to_string(),
+        "--domain".into(),
+        domain.into(),
+        "--mavlink".into(),
+        format!("udpout:127.0.0.1:{port}"),
+        "--arm".into(),
+        "--offboard".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let mut p = hexa_tests::spawn("vehicle-link", &args);
+    p.wait_line("ready", Duration::from_secs(20))
+        .expect("link ready");
+    p
+}
+
+/// Signs, frame, mask, rate and the watchdog, with the test itself as the commanding source.
+#[test]
+fn a_pymavlink_autopilot_gets_body_velocities_in_its_frame_only_once_armed() {
+    let py = PythonEnv::for_tests_with(PYMAVLINK);
+    let domain = hexa_tests::unique("mavsign");
+    let out = std::env::temp_dir().join(format!("{domain}.json"));
+    let (mut vehicle, port) = python_vehicle(
+        &py,
+        &out,
+        &[
+            "--duration",
+            "7",
+            "--arm-after",
+            "1.5",
+            "--ned",
+            "1,2,-3",
+            "--vel",
+            "0.5,0,0",
+        ],
+    );
+    let started = wall_s();
+    let link = link(&domain, port, &[]);
+    let bus = Bus::open(&iceoryx(&domain), "test-commander").expect("bus");
+    let mut commands = bus.publisher(topics::COMMAND).expect("publisher");
+    let mut states = bus.subscriber(topics::STATE).expect("subscriber");
+    // Forward 1, left 0.5, up 0.25 m/s, counter-clockwise 0.1 rad/s, for 4 s of the vehicle's
+    // 7; then nothing, as from a dead controller.
+    let mut seq = 0;
+    let mut last_state = None;
+    while wall_s() < started + 4.0 {
+        if let Some(s) = states.try_recv().expect("recv") {
+            last_state = Some(s);
+        }
+        let c = VelocityCommand {
+            stamp_s: 0.0,
+            wall_ns: hexa_msgs::wall_ns(),
+            seq,
+            state_seq: last_state.map_or(0, |s| s.seq),
+            state_wall_ns: 0,
+            u: [1.0, 0.5, 0.25, 0.1],
+            mode: CommandMode::Tracking.code(),
+            reserved: 0,
+        };
+        commands.publish(&c).expect("publish");
+        seq += 1;
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let stopped = wall_s();
+    let status = vehicle.wait().expect("the vehicle ends");
+    assert!(status.success(), "the pymavlink vehicle failed");
+    link.terminate().expect("link stops");
+    let r = records(&out);
+    let _ = std::fs::remove_file(&out);
+
+    // The state, in hexa's frames: NED (1, 2, −3) is ENU (2, 1, 3); yaw 0 (north) is ψ = π/2;
+    // 0.5 m/s north, facing north, is 0.5 forward.
+    let s = last_state.expect("states from the link");
+    let want = [
+        2.0,
+        1.0,
+        3.0,
+        std::f64::consts::FRAC_PI_2,
+        0.5,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    for (i, (got, w)) in s.x.iter().zip(want).enumerate() {
+        assert!(
+            (got - w).abs() < 1e-4,
+            "state[{i}] = {got}, want {w}: {:?}",
+            s.x
+        );
+    }
+    let armed_at = f(&r, "armed_at");
+    assert!(
+        r["refused_arm"].as_u64() >= Some(1),
+        "the link asked before arming was permitted: {r}"
+    );
+    let sps = r["setpoints"].as_array().expect("setpoints");
+    assert!(sps.len() > 20, "setpoints: {}", sps.len());
+    for sp in sps {
+        assert!(
+            sp["armed"].as_bool() == Some(true),
+            "a setpoint before arming: {sp}"
+        );
+        assert_eq!(sp["frame"], 8, "MAV_FRAME_BODY_NED: {sp}");
+        assert_eq!(sp["type_mask"], 0x05C7, "velocity and yaw rate only: {sp}");
+        assert_eq!(sp["target"], serde_json::json!([1, 1]));
+        assert_eq!(sp["source"], serde_json::json!([1, 191]));
+    }
+    // While commanded: forward → +x, left → −y (right), up → −z (down), counter-clockwise → −.
+    let t_stop = stopped - started; // ≈ the vehicle's clock (both start within milliseconds)
+    let flowing: Vec<_> = sps
+        .iter()
+        .filter(|sp| f(sp, "t") > armed_at + 0.3 && f(sp, "t") < t_stop - 0.2)
+        .collect();
+    assert!(!flowing.is_empty());
+    for sp in &flowing {
+        let v = [f(sp, "vx"), f(sp, "vy"), f(sp, "vz"), f(sp, "yaw_rate")];
+        let want = [1.0, -0.5, -0.25, -0.1];
+        assert!(
+            v.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-6),
+            "setpoint {v:?}, want {want:?}"
+        );
+    }
+    let span = f(flowing.last().expect("one"), "t") - f(flowing[0], "t");
+    let rate = (flowing.len() - 1) as f64 / span;
+    assert!(rate >= 15.0, "stream rate {rate:.1} Hz, asked for 20");
+    // Offboard was asked for, as PX4 numbers it (main mode 6).
+    assert!(
+        r["commands"]
+            .as_array()
+            .expect("commands")
+            .iter()
+            .any(|c| c["command"] == 176 && c["params"][1] == 6.0),
+        "no DO_SET_MODE to offboard: {r}"
+    );
+    // Commands stopped: zero velocity for the watchdog time (0.3 s), then silence.
+    let last = f(sps.last().expect("one"), "t");
+    assert!(
+        last < t_stop + 0.6 + 0.4,
+        "still streaming {:.2} s after the last command",
+        last - t_stop
+    );
+    let zeros = sps
+        .iter()
+        .filter(|sp| f(sp, "t") > t_stop && f(sp, "vx") == 0.0 && f(sp, "vy") == 0.0)
+        .count();
+    assert!(zeros >= 2, "zero velocity before silence: {zeros}");
+}
+
+/// The real controller commands; killed, the link streams zero and then nothing.
+#[test]
+fn streaming_stops_after_the_controller_is_killed() {
+    let py = PythonEnv::for_tests_with(PYMAVLINK);
+    let domain = hexa_tests::unique("mavkill");
+    let out = std::env::temp_dir().join(format!("{domain}.json"));
+    let scenario = repo().join("deploy/scenarios/paper-sim.toml");
+    let scenario = scenario.display().to_string();
+    let common = |name: &str| -> Vec<String> {
+        vec![
+            name.to_string(),
+            "--scenario".into(),
+            scenario.clone(),
+            "--domain".into(),
+            domain.clone(),
+        ]
+    };
+    let mut controller = hexa_tests::spawn("controller", &common("controller"));
+    controller
+        .wait_line("ready", Duration::from_secs(20))
+        .expect("controller ready");
+    let mut obstacles = hexa_tests::spawn("obstacle-gen", &common("obstacle-gen"));
+    obstacles
+        .wait_line("ready", Duration::from_secs(20))
+        .expect("obstacle-gen ready");
+    // paper-sim's initial pose (4.18, 1.88, 3.97, ψ 1.05) in NED.
+    let (mut vehicle, port) = python_vehicle(
+        &py,
+        &out,
+        &[
+            "--duration",
+            "6",
+            "--arm-after",
+            "0.5",
+            "--ned",
+            "1.88,4.18,-3.97",
+            "--vel",
+            "0,0,0",
+            "--yaw",
+            "0.5208",
+        ],
+    );
+    let started = wall_s();
+    let link = link(&domain, port, &[]);
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    controller.kill().expect("kill the controller");
+    let killed = wall_s() - started;
+    assert!(vehicle.wait().expect("vehicle").success());
+    link.terminate().expect("link");
+    obstacles.terminate().expect("obstacle-gen");
+    let r = records(&out);
+    let _ = std::fs::remove_file(&out);
+    let sps = r["setpoints"].as_array().expect("setpoints");
+    let moving = sps
+        .iter()
+        .filter(|sp| {
+            f(sp, "t") < killed
+                && (f(sp, "vx").abs() + f(sp, "vy").abs() + f(sp, "vz").abs()) > 1e-6
+        })
+        .count();
+    assert!(
+        moving > 10,
+        "the controller's commands reached the vehicle: {moving}"
+    );
+    let last = f(sps.last().expect("setpoints"), "t");
+    assert!(
+        last < killed + 0.6 + 0.4,
+        "setpoints {:.2} s after the controller died",
+        last - killed
+    );
+    assert!(f(&r, "armed_at") <= sps.iter().map(|sp| f(sp, "t")).fold(f64::MAX, f64::min));
+}
+
+/// paper-sim through the simulated PX4: 0 violations, tracking within 10 % of lockstep.
+#[test]
+fn paper_sim_flies_through_mavlink_as_well_as_in_lockstep() {
+    let dir = std::env::temp_dir().join(hexa_tests::unique("mavrun"));
+    let json = dir.join("metrics.json");
+    let scenario = repo().join("deploy/scenarios/paper-sim.toml");
+    let out = Command::new(hexa_tests::hexa_exe())
+        .arg("run")
+        .arg(&scenario)
+        .args([
+            "--vehicle-link",
+            "mavlink",
+            "--quiet",
+            "--no-report",
+            "--out",
+        ])
+        .arg(&dir)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .expect("hexa run");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "hexa run --vehicle-link mavlink:\n{stderr}"
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("metrics")).expect("JSON");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(m["safety_violations"], 0, "{m}");
+    let rmse = m["rmse_pos_m"].as_f64().expect("rmse");
+    // The lockstep run of the same scenario.
+    let sim_json = std::env::temp_dir().join(format!("{}.json", hexa_tests::unique("mavsim")));
+    let sim = Command::new(hexa_tests::hexa_exe())
+        .arg("sim")
+        .arg(&scenario)
+        .arg("--json")
+        .arg(&sim_json)
+        .output()
+        .expect("hexa sim");
+    assert!(sim.status.success());
+    let lockstep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sim_json).expect("sim metrics"))
+            .expect("JSON");
+    let _ = std::fs::remove_file(&sim_json);
+    let lockstep = lockstep["rmse_pos_m"].as_f64().expect("rmse");
+    assert!(
+        rmse <= 1.10 * lockstep,
+        "rmse {rmse:.4} m through MAVLink against {lockstep:.4} m in lockstep"
+    );
+    assert!(
+        stderr.contains("control-loop latency through MAVLink"),
+        "the plant's latency line:\n{stderr}"
+    );
+}
