@@ -349,3 +349,252 @@ fn paper_sim_flies_through_mavlink_as_well_as_in_lockstep() {
         "the plant's latency line:\n{stderr}"
     );
 }
+
+/// `plant-sim --mavlink udpin:127.0.0.1:0` (the simulated PX4) on `domain`, and its UDP port.
+fn simulated_px4(domain: &str, extra: &[&str]) -> (hexa::procs::Proc, u16) {
+    let scenario = repo().join("deploy/scenarios/paper-sim.toml");
+    let mut args = vec![
+        "plant-sim".to_string(),
+        "--scenario".into(),
+        scenario.display().to_string(),
+        "--domain".into(),
+        domain.into(),
+        "--mavlink".into(),
+        "udpin:127.0.0.1:0".into(),
+        "--linger-s".into(),
+        "0".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let mut p = hexa_tests::spawn("plant-sim", &args);
+    let ready = p
+        .wait_line("ready", Duration::from_secs(20))
+        .expect("plant ready");
+    let addr = hexa::launch::local_address(&ready).expect("the plant's address");
+    let port = addr
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .expect("port");
+    (p, port)
+}
+
+fn service(name: &str, domain: &str) -> hexa::procs::Proc {
+    let scenario = repo().join("deploy/scenarios/paper-sim.toml");
+    let args = vec![
+        name.to_string(),
+        "--scenario".into(),
+        scenario.display().to_string(),
+        "--domain".into(),
+        domain.into(),
+    ];
+    let mut p = hexa_tests::spawn(name, &args);
+    p.wait_line("ready", Duration::from_secs(20))
+        .expect("ready");
+    p
+}
+
+/// The link killed: the simulated PX4 holds within `COM_OF_LOSS_T` and stays where it was.
+/// The autopilot killed: the link reports degraded health and publishes no more states.
+#[test]
+fn losing_either_end_gives_the_defined_safe_behaviour() {
+    use hexa_msgs::{HealthState, ServiceKind};
+    let domain = hexa_tests::unique("mavloss");
+    let observer = hexa_tests::observe::Observer::start(iceoryx(&domain), "observer");
+    let controller = service("controller", &domain);
+    let obstacles = service("obstacle-gen", &domain);
+    let (plant, port) = simulated_px4(&domain, &[]);
+    let link = link(&domain, port, &[]);
+    // Offboard: the plant reports Ok.
+    observer.wait_for("the plant in offboard", Duration::from_secs(20), |s| {
+        s.first_health(ServiceKind::PlantSim, HealthState::Ok, 0)
+            .map(|_| ())
+    });
+    observer.wait_sim(observer.snapshot().now_s() + 2.0, Duration::from_secs(10));
+    let killed_s = observer.snapshot().now_s();
+    let killed_ns = hexa_msgs::wall_ns();
+    link.kill().expect("kill the link");
+    let hold = observer.wait_for("the plant's hold", Duration::from_secs(10), |s| {
+        s.first_health(ServiceKind::PlantSim, HealthState::Failsafe, killed_ns)
+            .copied()
+    });
+    assert!(
+        hold.stamp_s - killed_s <= 1.0 + 0.25,
+        "hold {:.2} s after the link died (COM_OF_LOSS_T 1 s)",
+        hold.stamp_s - killed_s
+    );
+    let at_hold = observer.wait_for("a state at the hold", Duration::from_secs(5), |s| {
+        s.true_state
+            .iter()
+            .find(|x| x.stamp_s >= hold.stamp_s)
+            .copied()
+    });
+    observer.wait_sim(hold.stamp_s + 4.0, Duration::from_secs(10));
+    let later = *observer.snapshot().true_state.last().expect("states");
+    let drift = ((later.x[0] - at_hold.x[0]).powi(2)
+        + (later.x[1] - at_hold.x[1]).powi(2)
+        + (later.x[2] - at_hold.x[2]).powi(2))
+    .sqrt();
+    assert!(drift < 0.5, "held within {drift:.3} m of where it stopped");
+
+    // The other way round, with a fresh link: kill the autopilot.
+    let link = self::link(&domain, port, &[]);
+    observer.wait_for(
+        "the new link hears the autopilot",
+        Duration::from_secs(10),
+        |s| {
+            s.first_health(ServiceKind::VehicleLink, HealthState::Ok, killed_ns)
+                .map(|_| ())
+        },
+    );
+    let dead_ns = hexa_msgs::wall_ns();
+    plant.kill().expect("kill the autopilot");
+    let degraded = observer.wait_for("the link degraded", Duration::from_secs(10), |s| {
+        s.first_health(ServiceKind::VehicleLink, HealthState::Degraded, dead_ns)
+            .copied()
+    });
+    let after_s = (degraded.wall_ns - dead_ns) as f64 * 1e-9;
+    assert!(
+        after_s < 1.5 + 1.2,
+        "degraded {after_s:.2} s after the autopilot died"
+    );
+    let states_then = observer.snapshot().state.len();
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(
+        observer.snapshot().state.len(),
+        states_then,
+        "no states without an autopilot"
+    );
+    link.terminate().expect("link");
+    controller.terminate().expect("controller");
+    obstacles.terminate().expect("obstacle-gen");
+    observer.finish();
+}
+
+/// With signing on, unsigned frames move nothing; bad CRC, MAVLink 1, truncated frames, NaN
+/// setpoints and frames to another system are counted and dropped, and the plant runs on.
+#[test]
+fn bad_frames_are_counted_and_an_unsigned_injector_moves_nothing() {
+    use hexa_mavlink::dialect::{MavMessage, MavResult};
+    use hexa_mavlink::frames::FrdVelocity;
+    use hexa_mavlink::messages::{arm, body_velocity_setpoint, set_mode};
+    use hexa_mavlink::{Firmware, FlightMode, LinkConfig, SigningKey};
+    use hexa_msgs::ServiceKind;
+    let domain = hexa_tests::unique("mavsign");
+    let key_file = std::env::temp_dir().join(format!("{domain}.key"));
+    let key = "0123456789abcdef".repeat(4);
+    std::fs::write(&key_file, format!("{key}\n")).expect("key file");
+    let observer = hexa_tests::observe::Observer::start(iceoryx(&domain), "observer");
+    let key_arg = key_file.display().to_string();
+    let (mut plant, port) = simulated_px4(&domain, &["--signing-key", &key_arg]);
+    let endpoint: hexa_mavlink::Endpoint = format!("udpout:127.0.0.1:{port}")
+        .parse()
+        .expect("endpoint");
+    let open = |signing: Option<SigningKey>| {
+        hexa_mavlink::open(&LinkConfig {
+            endpoint: endpoint.clone(),
+            system_id: 255,
+            component_id: 190,
+            signing,
+        })
+        .expect("injector")
+    };
+    let (good, good_rx) = open(Some(SigningKey::load(&key_file).expect("key")));
+    let good_rx = good_rx.spawn().expect("rx");
+    let (bad, _bad_rx) = open(None);
+    let to = (1, 1);
+    let sp = |vx: f64| {
+        body_velocity_setpoint(
+            to,
+            Firmware::Px4,
+            0,
+            &FrdVelocity {
+                velocity: forward(vx),
+                yaw_rate: 0.0,
+            },
+        )
+    };
+    // The signed ground arms, streams zero and enters offboard; its commands are acknowledged
+    // with signed frames it verifies.
+    good.send(&arm(to, true)).expect("send");
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let mut accepted = false;
+    while Instant::now() < deadline && !accepted {
+        if let Some(f) = good_rx.recv_timeout(Duration::from_millis(50)).expect("rx")
+            && let MavMessage::COMMAND_ACK(a) = f.message
+        {
+            accepted = a.result == MavResult::MAV_RESULT_ACCEPTED;
+        }
+    }
+    assert!(accepted, "the signed arm command was not accepted");
+    for _ in 0..10 {
+        good.send(&sp(0.0)).expect("send");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    good.send(&set_mode(to, Firmware::Px4, FlightMode::Offboard).expect("px4"))
+        .expect("send");
+    std::thread::sleep(Duration::from_millis(100));
+    let start = *observer
+        .snapshot()
+        .true_state
+        .last()
+        .expect("the plant runs");
+    // Now only the unsigned injector speaks: 5 m/s forward for 2.5 s, with garbage between.
+    let good_frame = hexa_mavlink::encode(Default::default(), &sp(5.0), None);
+    let mut v1 = Vec::new();
+    mavlink_v1(&mut v1);
+    let until = Instant::now() + Duration::from_millis(2500);
+    while Instant::now() < until {
+        bad.send(&sp(5.0)).expect("send");
+        let mut crc = good_frame.clone();
+        let n = crc.len();
+        crc[n - 2] ^= 0x55;
+        bad.send_raw(&crc).expect("send");
+        bad.send_raw(&good_frame[..good_frame.len() / 2])
+            .expect("send");
+        bad.send_raw(&v1).expect("send");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Signed but refused: NaN, and a setpoint for another system.
+    good.send(&sp(f64::NAN)).expect("send");
+    good.send(&body_velocity_setpoint(
+        (2, 1),
+        Firmware::Px4,
+        0,
+        &FrdVelocity {
+            velocity: forward(5.0),
+            yaw_rate: 0.0,
+        },
+    ))
+    .expect("send");
+    std::thread::sleep(Duration::from_millis(1500));
+    let end = *observer.snapshot().true_state.last().expect("states");
+    let moved = ((end.x[0] - start.x[0]).powi(2) + (end.x[1] - start.x[1]).powi(2)).sqrt();
+    assert!(
+        moved < 0.3,
+        "the unsigned injector moved the vehicle {moved:.2} m"
+    );
+    let malformed = observer.wait_for("the plant's counts", Duration::from_secs(5), |s| {
+        s.health_of(ServiceKind::PlantSim)
+            .last()
+            .map(|h| h.malformed)
+            .filter(|&m| m >= 4 * 40)
+    });
+    assert!(
+        plant.try_wait().expect("wait").is_none(),
+        "the plant survived"
+    );
+    plant.terminate().expect("plant");
+    let _ = std::fs::remove_file(&key_file);
+    observer.finish();
+    assert!(malformed >= 160, "malformed {malformed}");
+}
+
+fn forward(vx: f64) -> hexa_mavlink::frames::Vector3<f64> {
+    hexa_mavlink::frames::Vector3::new(vx, 0.0, 0.0)
+}
+
+/// A MAVLink 1 heartbeat.
+fn mavlink_v1(out: &mut Vec<u8>) {
+    let hb = hexa_mavlink::dialect::MavMessage::HEARTBEAT(Default::default());
+    hexa_mavlink::encode_v1(out, &hb);
+}

@@ -13,7 +13,8 @@
 //! mapping is an involution on positions (`NED → ENU` is the same swap and sign), and every
 //! function here has its inverse, tested both ways.
 
-use nalgebra::{Vector3, Vector4};
+pub use nalgebra::Vector3;
+use nalgebra::Vector4;
 use std::f64::consts::FRAC_PI_2;
 
 /// Wraps an angle into `(−π, π]`.

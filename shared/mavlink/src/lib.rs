@@ -33,4 +33,4 @@ pub use mavlink::MavHeader;
 /// The dialect: `ardupilotmega`, a superset of `common`.
 pub use mavlink::dialects::ardupilotmega as dialect;
 pub use modes::{Firmware, FlightMode};
-pub use scanner::{Frame, FrameScanner, ScanCounts, encode};
+pub use scanner::{Frame, FrameScanner, ScanCounts, encode, encode_v1};

@@ -217,6 +217,13 @@ pub fn encode(header: MavHeader, message: &MavMessage, signing: Option<&SigningD
     out
 }
 
+/// Serialises `message` as a MAVLink 1 frame (for checking that peers refuse it).
+pub fn encode_v1(out: &mut Vec<u8>, message: &MavMessage) {
+    let header = MavHeader::default();
+    // Writing into a Vec cannot fail.
+    let _ = mavlink::write_v1_msg(out, header, message);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
