@@ -56,6 +56,9 @@ pub enum Command {
     VehicleLink(hexa_vehicle_link::Args),
     /// Measure one-way latency between processes over iceoryx2, Zenoh and the bridge.
     BenchTransport(crate::bench_transport::BenchArgs),
+    /// The control-loop latency through the MAVLink vehicle link beside the iceoryx2-only
+    /// loop, same scenario, same machine.
+    BenchLink(crate::bench_link::BenchLinkArgs),
     /// Identify the velocity dynamics (DMDc, Euler–Lagrange) from a log or CSV, validate on
     /// held-out data, and write model files.
     Sysid(crate::sysid_cmd::SysidArgs),
@@ -114,6 +117,7 @@ pub fn main() -> ExitCode {
         Command::Logger(args) => hexa_logger::run(&args).map(|()| ExitCode::SUCCESS),
         Command::VehicleLink(args) => hexa_vehicle_link::run(&args).map(|()| ExitCode::SUCCESS),
         Command::BenchTransport(args) => crate::bench_transport::run(&args),
+        Command::BenchLink(args) => crate::bench_link::run(&args),
         Command::Sysid(args) => crate::sysid_cmd::run(&args),
     };
     match result {

@@ -16,6 +16,7 @@
 #![warn(missing_docs)]
 
 pub mod bench_control;
+pub mod bench_link;
 pub mod bench_solve;
 pub mod bench_transport;
 pub mod bus_cmd;
