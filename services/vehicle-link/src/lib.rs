@@ -321,11 +321,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             malformed: scan.rejected() + other_system,
             ..Default::default()
         };
-        health.beat(
+        let mode = match (st.target, st.mode) {
+            (Some(_), Some(m)) => hexa_msgs::VehicleMode::from(m),
+            _ => hexa_msgs::VehicleMode::Unknown,
+        };
+        health.beat_with(
             last_stamp,
             state,
             &[&link, &counts.commands],
             state_pub.published() + counts.sent,
+            |h| {
+                h.vehicle_mode = mode.code();
+                h.vehicle_armed = u32::from(st.armed);
+            },
         )?;
     }
     stop.set();

@@ -53,7 +53,8 @@ pub fn for_topic(topic: TopicName) -> (String, serde_json::Value) {
             "loop_latency_samples": int(), "loop_latency_p50_ms": num(),
             "loop_latency_p99_ms": num(), "loop_latency_max_ms": num(),
             "loop_latency_mean_ms": num(), "service": int(),
-            "state": int(), "pid": int(), "reserved": int()
+            "state": int(), "pid": int(), "vehicle_mode": int(), "vehicle_armed": int(),
+            "reserved": int()
         }),
     };
     (

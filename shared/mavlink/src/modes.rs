@@ -162,6 +162,21 @@ impl FlightMode {
     }
 }
 
+impl From<FlightMode> for hexa_msgs::VehicleMode {
+    fn from(m: FlightMode) -> Self {
+        use hexa_msgs::VehicleMode as V;
+        match m {
+            FlightMode::Offboard => V::Offboard,
+            FlightMode::Hold => V::Hold,
+            FlightMode::Takeoff => V::Takeoff,
+            FlightMode::Land => V::Land,
+            FlightMode::ReturnToLaunch => V::ReturnToLaunch,
+            FlightMode::Manual => V::Manual,
+            FlightMode::Other(_) => V::Other,
+        }
+    }
+}
+
 /// PX4's `custom_mode` for MANUAL (a disarmed vehicle's usual mode).
 pub const PX4_MANUAL: u32 = px4_custom_mode(PX4_MAIN_MANUAL, 0);
 

@@ -40,6 +40,32 @@ code_enum!(
     }
 );
 
+code_enum!(
+    /// A vehicle's flight mode, as its autopilot reports it (PX4 and ArduPilot modes mapped to
+    /// what they do), in the health of the services that speak to one.
+    VehicleMode, "health.vehicle_mode" {
+        /// Not a vehicle's health (every service but the vehicle link and a simulated
+        /// autopilot).
+        None = 0,
+        /// No heartbeat from the autopilot yet.
+        Unknown = 1,
+        /// Manual or assisted flight (PX4 MANUAL, POSCTL, …; ArduPilot STABILIZE, …).
+        Manual = 2,
+        /// Position hold (PX4 Hold, ArduPilot LOITER or BRAKE).
+        Hold = 3,
+        /// Flying external setpoints (PX4 OFFBOARD, ArduPilot GUIDED).
+        Offboard = 4,
+        /// Taking off.
+        Takeoff = 5,
+        /// Landing.
+        Land = 6,
+        /// Returning to launch.
+        ReturnToLaunch = 7,
+        /// Any other mode.
+        Other = 8,
+    }
+);
+
 /// A heartbeat.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
@@ -82,6 +108,13 @@ pub struct Health {
     pub state: u32,
     /// Process id.
     pub pid: u32,
+    /// [`VehicleMode`] code: the vehicle's mode per its autopilot (`None` for services that
+    /// speak to no vehicle).
+    #[serde(default)]
+    pub vehicle_mode: u32,
+    /// 1 when the autopilot reports the vehicle armed, else 0.
+    #[serde(default)]
+    pub vehicle_armed: u32,
     /// Reserved, zero.
     pub reserved: u32,
 }
@@ -106,6 +139,8 @@ impl Health {
             service: service.code(),
             state: state.code(),
             pid,
+            vehicle_mode: VehicleMode::None.code(),
+            vehicle_armed: 0,
             reserved: 0,
         }
     }
@@ -118,5 +153,10 @@ impl Health {
     /// The state.
     pub fn state(&self) -> Result<HealthState, UnknownCode> {
         HealthState::from_code(self.state)
+    }
+
+    /// The vehicle's mode.
+    pub fn vehicle_mode(&self) -> Result<VehicleMode, UnknownCode> {
+        VehicleMode::from_code(self.vehicle_mode)
     }
 }

@@ -23,7 +23,7 @@ pub mod topic;
 mod wire;
 
 pub use command::{CommandMode, VelocityCommand};
-pub use health::{Health, HealthState, ServiceKind};
+pub use health::{Health, HealthState, ServiceKind, VehicleMode};
 pub use obstacles::{OBSTACLE_CAPACITY, Obstacle, ObstacleSet};
 pub use state::{StateSource, VehicleState};
 pub use telemetry::{ControllerTelemetry, SolveOutcome};

@@ -8,8 +8,8 @@ use serde::de::DeserializeOwned;
 
 /// The wire schema version; a decoder refuses any other. 2: the health message carries the
 /// plant's control-loop latency. 3: the telemetry carries the margin, the sides tried and the
-/// dead time.
-pub const SCHEMA_VERSION: u16 = 3;
+/// dead time. 4: the health message carries the vehicle's mode and arming (vehicle link).
+pub const SCHEMA_VERSION: u16 = 4;
 
 /// What every message type provides.
 pub trait Message:
@@ -137,4 +137,13 @@ message!(
 message!(ControllerTelemetry, 4, "telemetry", |m| code(m.outcome())
     .and(code(crate::CommandMode::from_code(m.mode))));
 message!(Health, 5, "health", |m| code(m.service())
-    .and(code(m.state())));
+    .and(code(m.state()))
+    .and(code(m.vehicle_mode()))
+    .and(if m.vehicle_armed <= 1 {
+        Ok(())
+    } else {
+        Err(DecodeError::Invalid(format!(
+            "health.vehicle_armed {}",
+            m.vehicle_armed
+        )))
+    }));

@@ -63,9 +63,22 @@ fn every_message_round_trips() {
         service: ServiceKind::Controller.code(),
         state: HealthState::Degraded.code(),
         pid: 42,
+        vehicle_mode: hexa_msgs::VehicleMode::Offboard.code(),
+        vehicle_armed: 1,
         reserved: 0,
     };
     assert_eq!(decode::<Health>(&encode(&h)), Ok(h));
+    // Codes outside their domain are refused.
+    let bad_mode = Health {
+        vehicle_mode: 99,
+        ..h
+    };
+    assert!(decode::<Health>(&encode(&bad_mode)).is_err());
+    let bad_armed = Health {
+        vehicle_armed: 2,
+        ..h
+    };
+    assert!(decode::<Health>(&encode(&bad_armed)).is_err());
 }
 
 #[test]

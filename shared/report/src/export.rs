@@ -103,6 +103,14 @@ const HEALTH_COLUMNS: &[(&str, &str)] = &[
     ),
     ("state", "Ok | Degraded | Failsafe | ..."),
     ("pid", "process id"),
+    (
+        "vehicle_mode",
+        "the vehicle's mode per its autopilot: Manual | Hold | Offboard | ... (None: not a vehicle's health)",
+    ),
+    (
+        "vehicle_armed",
+        "1 when the autopilot reports the vehicle armed",
+    ),
     ("received", "messages received on all subscriptions"),
     ("malformed", "messages dropped as malformed"),
     ("gaps", "messages missing by sequence gaps"),
@@ -285,6 +293,8 @@ fn health_rows(log: &Log) -> String {
                 &name::<ServiceKind, _>(h.service()),
                 &name(HealthState::from_code(h.state)),
                 &h.pid,
+                &name(hexa_msgs::VehicleMode::from_code(h.vehicle_mode)),
+                &h.vehicle_armed,
                 &h.received,
                 &h.malformed,
                 &h.gaps,
