@@ -1,6 +1,8 @@
 //! Docker deployments (issue 7): real containers, real TLS, real Zenoh, nothing mocked.
 //!
 //! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: four containers over iceoryx2.
+//! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
+//!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
 //!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL.
 //! * `split_partition_and_rogues` — rogue containers without a certificate and with a valid
@@ -143,6 +145,26 @@ fn split_onboard_controller_flies_paper_sim() {
     );
     d.make_certs();
     fly(&mut d, "ground.mcap", 8);
+}
+
+/// The vehicle deployment: the loop closes through MAVLink between the companion computer's
+/// vehicle-link and the flight controller's container (a simulated PX4), and the ground
+/// records what the air bridge sends down over Zenoh with mutual TLS.
+#[test]
+fn vehicle_compose_flies_paper_sim_through_mavlink() {
+    if !docker_ready() {
+        return;
+    }
+    let mut d = Deployment::new("vehicle", "compose.vehicle.yaml", None);
+    d.make_certs();
+    fly(&mut d, "air.mcap", 9);
+    let ground = hexa_log::read_log(&d.log("ground.mcap")).expect("the ground log");
+    assert!(
+        ground.true_state.len() > 1000 && !ground.telemetry.is_empty(),
+        "the ground saw the flight: {} true states, {} telemetry",
+        ground.true_state.len(),
+        ground.telemetry.len()
+    );
 }
 
 /// A command marker (u\[0\]) no controller produces: what the rogues publish.

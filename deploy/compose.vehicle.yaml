@@ -1,0 +1,111 @@
+# A vehicle flown through MAVLink, as on a real drone: the companion computer runs the
+# vehicle-link, the controller, obstacle-gen and a logger over iceoryx2, talks MAVLink 2 to the
+# flight controller, and is bridged to the ground over Zenoh (QUIC, mutual TLS, the router's
+# ACL) so the ground station records and watches the flight.
+#
+#   deploy/build-image.sh
+#   HEXA_CERTS=$(mktemp -d) deploy/certs.sh "$HEXA_CERTS"      # or your own CA (docs/deployment.md)
+#   HEXA_CERTS=... HEXA_LOG_DIR=$PWD/runs/vehicle docker-compose -f deploy/compose.vehicle.yaml up
+#
+# Here the flight controller is the `plant-sim` container: the plant as a simulated PX4
+# (`plant-sim --mavlink`), on a network of its own with the vehicle-link (the UART of a real
+# companion computer; give vehicle-link `--mavlink serial:/dev/ttyAMA0:921600` and a
+# `devices:` entry instead). It flies the scenario in real time and exits at its end; the air
+# log (air.mcap) has every topic, the ground log (ground.mcap) what the air bridge sends down.
+# Variables: HEXA_IMAGE (hexa:local), HEXA_SCENARIO (in the image), HEXA_LOG_DIR (./runs),
+# HEXA_CERTS (required).
+
+x-service: &service
+  image: ${HEXA_IMAGE:-hexa:local}
+  build: { context: .., dockerfile: deploy/Dockerfile }
+  user: "10001:10001"
+  restart: "no"
+
+x-scenario: &scenario ${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}
+
+services:
+  # The flight controller (a simulated PX4). Its true state and health go on the companion's
+  # bus too, for the log's metrics: a real flight controller has no true state to give.
+  plant-sim:
+    <<: *service
+    command: ["plant-sim", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml",
+              "--mavlink", "udpout:vehicle-link:14540"]
+    volumes: [air-iox:/tmp/iceoryx2]
+    ipc: "service:air-logger"
+    networks: [fcu]
+    depends_on: [vehicle-link]
+
+  # The companion computer.
+  vehicle-link:
+    <<: *service
+    command: ["vehicle-link", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml",
+              "--mavlink", "udpin:0.0.0.0:14540", "--arm", "--offboard", "--time-origin", "boot"]
+    volumes: [air-iox:/tmp/iceoryx2]
+    ipc: "service:air-logger"
+    networks: [fcu]
+    depends_on: [air-logger, controller, obstacle-gen]
+  controller:
+    <<: *service
+    command: ["controller", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
+    volumes: [air-iox:/tmp/iceoryx2]
+    ipc: "service:air-logger"
+    network_mode: none
+    depends_on: [air-logger]
+  obstacle-gen:
+    <<: *service
+    command: ["obstacle-gen", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
+    volumes: [air-iox:/tmp/iceoryx2]
+    ipc: "service:air-logger"
+    network_mode: none
+    depends_on: [air-logger]
+  air-logger:
+    <<: *service
+    command: ["logger", "--out", "/log/air.mcap", "--config", "/etc/hexa/services/default.toml",
+              "--scenario", *scenario]
+    volumes: [air-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    ipc: shareable
+    shm_size: 268435456
+    network_mode: none
+  air-bridge:
+    <<: *service
+    command: ["bridge", "--node", "air-bridge", "--config", "/etc/hexa/bridge/air-vehicle.toml"]
+    volumes: [air-iox:/tmp/iceoryx2, "${HEXA_CERTS:?HEXA_CERTS: the folder deploy/certs.sh wrote}/air:/etc/hexa/certs:ro"]
+    ipc: "service:air-logger"
+    networks: [air]
+    depends_on: [router, air-logger]
+
+  # The ground station.
+  router:
+    <<: *service
+    init: true
+    command: ["bus", "router", "--listen", "quic/0.0.0.0:7447",
+              "--zenoh-config", "/etc/hexa/zenoh/router.json5"]
+    volumes: ["${HEXA_CERTS}/router:/etc/hexa/certs:ro"]
+    networks: [air, ground]
+  ground-bridge:
+    <<: *service
+    command: ["bridge", "--node", "ground-bridge", "--config", "/etc/hexa/bridge/ground-ctl-onboard.toml"]
+    volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_CERTS}/ground:/etc/hexa/certs:ro"]
+    ipc: "service:logger"
+    networks: [ground]
+    depends_on: [router, logger]
+  logger:
+    <<: *service
+    command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml",
+              "--scenario", *scenario]
+    volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    ipc: shareable
+    shm_size: 268435456
+    network_mode: none
+
+networks:
+  fcu:
+    internal: true
+  air:
+    internal: true
+  ground:
+    internal: true
+
+volumes:
+  air-iox: {}
+  ground-iox: {}
