@@ -59,7 +59,11 @@ fn fly(scenario: &PathBuf, speed: f64, mavlink: bool) -> anyhow::Result<Figures>
     if !out.status.success() {
         bail!(
             "hexa run{} failed:\n{}",
-            if mavlink { " --vehicle-link mavlink" } else { "" },
+            if mavlink {
+                " --vehicle-link mavlink"
+            } else {
+                ""
+            },
             String::from_utf8_lossy(&out.stderr)
         );
     }
@@ -106,7 +110,11 @@ pub fn run(a: &BenchLinkArgs) -> anyhow::Result<ExitCode> {
                 "bench-link: round {}/{}: {} …",
                 round + 1,
                 a.rounds,
-                if mavlink { "through MAVLink" } else { "bus only" }
+                if mavlink {
+                    "through MAVLink"
+                } else {
+                    "bus only"
+                }
             );
             let f = fly(&a.scenario, a.speed, mavlink)?;
             println!(
