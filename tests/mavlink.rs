@@ -6,7 +6,9 @@
 //!   signs, rate, nothing before arming is permitted, zero velocity then silence when the
 //!   commands stop or the controller is killed;
 //! * `hexa run --vehicle-link mavlink`: paper-sim through the simulated PX4, 0 violations and
-//!   the lockstep run's tracking within 10 %.
+//!   the lockstep run's tracking within 10 %;
+//! * MAVSDK as the ground station (`tests/python/mavsdk_box.py`): a box of body velocities on
+//!   the simulated PX4, each leg the commanded way in NED, and a hold once offboard stops.
 
 use hexa_bus::{Bus, topics};
 use hexa_msgs::{CommandMode, VelocityCommand};
@@ -597,4 +599,213 @@ fn forward(vx: f64) -> hexa_mavlink::frames::Vector3<f64> {
 fn mavlink_v1(out: &mut Vec<u8>) {
     let hb = hexa_mavlink::dialect::MavMessage::HEARTBEAT(Default::default());
     hexa_mavlink::encode_v1(out, &hb);
+}
+
+const MAVSDK: &[&str] = &["mavsdk==4.1.0"];
+
+/// MAVSDK (the official C++ library, through its v4 Python binding) as the ground station of
+/// the simulated PX4: `tests/python/mavsdk_box.py` waits for its health, arms, starts offboard,
+/// flies a box with body velocities (forward, right, back, left, 1 m/s for 3 s each, from rest),
+/// stops offboard and watches the hold. Every leg moves the vehicle the commanded way in NED,
+/// body axes rotated by the yaw MAVSDK reads, and the hold stays put.
+#[test]
+fn mavsdk_flies_a_box_on_the_simulated_px4_and_it_holds_when_offboard_stops() {
+    use std::io::BufRead;
+    let py = PythonEnv::for_tests_with(MAVSDK);
+    let domain = hexa_tests::unique("mavsdkbox");
+    let out = std::env::temp_dir().join(format!("{domain}.json"));
+    let _ = std::fs::remove_file(&out);
+    // MAVSDK listens (udpin) on a port it picks; the plant sends to it (udpout).
+    let mut ground = Command::new("python3")
+        .arg(repo().join("tests/python/mavsdk_box.py"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--timeout", "120"])
+        .env("PYTHONPATH", py.site())
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("python3");
+    let mut line = String::new();
+    std::io::BufReader::new(ground.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("MAVSDK's port");
+    let Some(port) = line
+        .trim()
+        .strip_prefix("port ")
+        .and_then(|p| p.parse::<u16>().ok())
+    else {
+        let _ = ground.kill();
+        panic!("expected `port N` from mavsdk_box.py, got {line:?}");
+    };
+    let scenario = repo().join("deploy/scenarios/paper-sim.toml");
+    let args = vec![
+        "plant-sim".to_string(),
+        "--scenario".into(),
+        scenario.display().to_string(),
+        "--domain".into(),
+        domain.clone(),
+        "--mavlink".into(),
+        format!("udpout:127.0.0.1:{port}"),
+        "--linger-s".into(),
+        "0".into(),
+    ];
+    let mut plant = hexa_tests::spawn("plant-sim", &args);
+    plant
+        .wait_line("ready", Duration::from_secs(20))
+        .expect("plant ready");
+    // The script bounds itself (--timeout 120); this bounds the test should it not.
+    let deadline = Instant::now() + Duration::from_secs(150);
+    let status = loop {
+        if let Some(s) = ground.try_wait().expect("wait for mavsdk_box.py") {
+            break s;
+        }
+        if Instant::now() > deadline {
+            let _ = ground.kill();
+            panic!("mavsdk_box.py still running after 150 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(
+        plant.try_wait().expect("plant").is_none(),
+        "the simulated PX4 died during the flight"
+    );
+    plant.terminate().expect("plant stops");
+    let text = std::fs::read_to_string(&out).unwrap_or_default();
+    let _ = std::fs::remove_file(&out);
+    assert!(
+        status.success(),
+        "mavsdk_box.py failed ({status}); its record: {text}"
+    );
+    let r: serde_json::Value = serde_json::from_str(&text).expect("the record is JSON");
+    assert_eq!(r["ok"], true, "{r}");
+    assert_eq!(r["autopilot"]["autopilot"], "PX4", "{}", r["autopilot"]);
+    for k in [
+        "is_local_position_ok",
+        "is_armable",
+        "is_home_position_ok",
+        "is_global_position_ok",
+    ] {
+        assert_eq!(r["health"][k], true, "health {k}: {}", r["health"]);
+    }
+
+    // Positions throughout: LOCAL_POSITION_NED at the control period (10 Hz).
+    let positions = r["positions"].as_array().expect("positions");
+    let first_t = positions[0][0].as_f64().expect("t");
+    let last_t = positions.last().expect("positions")[0].as_f64().expect("t");
+    let rate = (positions.len() - 1) as f64 / (last_t - first_t);
+    assert!(rate > 8.0, "position_velocity_ned at {rate:.1} Hz");
+
+    // The scenario starts at ψ = 1.05 rad (ENU, from east): MAVLink's yaw from north is
+    // 90° − 60.16° = 29.84°.
+    let yaw0_deg = 90.0 - 1.05f64.to_degrees();
+    let leg_s = f(&r, "leg_s");
+    let legs = r["legs"].as_array().expect("legs");
+    assert_eq!(legs.len(), 4, "{r}");
+    eprintln!("MAVSDK box on the simulated PX4 (displacements in NED over each {leg_s} s leg):");
+    for leg in legs {
+        let name = leg["name"].as_str().expect("name");
+        let yaw_deg = f(leg, "yaw_mean_deg");
+        assert!(
+            (yaw_deg - yaw0_deg).abs() < 5.0,
+            "{name}: yaw {yaw_deg:.1}°, the vehicle's is {yaw0_deg:.2}°"
+        );
+        // Body forward and right in NED at this yaw.
+        let (s, c) = yaw_deg.to_radians().sin_cos();
+        let (fwd, right) = (f(leg, "forward_m_s"), f(leg, "right_m_s"));
+        let cmd = [fwd * c - right * s, fwd * s + right * c];
+        let speed = cmd[0].hypot(cmd[1]);
+        let u = [cmd[0] / speed, cmd[1] / speed];
+        let p = |k: &str, i: usize| leg[k][i].as_f64().unwrap_or_else(|| panic!("{k} {leg}"));
+        let d = [
+            p("end_ned", 0) - p("start_ned", 0),
+            p("end_ned", 1) - p("start_ned", 1),
+            p("end_ned", 2) - p("start_ned", 2),
+        ];
+        let along = d[0] * u[0] + d[1] * u[1];
+        let across = (d[1] * u[0] - d[0] * u[1]).abs();
+        let commanded = speed * leg_s;
+        let coast = [
+            p("settled_ned", 0) - p("start_ned", 0),
+            p("settled_ned", 1) - p("start_ned", 1),
+        ];
+        eprintln!(
+            "  {name:>7}: N {:+.2} E {:+.2} D {:+.2} m — along {along:.2} m ({:.0} % of {commanded:.1}), across {across:.2} m ({:.0} %); once still: along {:.2} m, across {:.2} m; yaw {yaw_deg:.1}°",
+            d[0],
+            d[1],
+            d[2],
+            100.0 * along / commanded,
+            100.0 * across / commanded,
+            coast[0] * u[0] + coast[1] * u[1],
+            (coast[1] * u[0] - coast[0] * u[1]).abs(),
+        );
+        assert!(
+            along > 0.6 * commanded,
+            "{name}: {along:.2} m along the commanded direction, want > 60 % of {commanded:.1} m: {leg}"
+        );
+        assert!(
+            across < 0.4 * commanded,
+            "{name}: {across:.2} m across the commanded direction, want < 40 % of {commanded:.1} m: {leg}"
+        );
+        assert!(d[2].abs() < 0.3, "{name}: climbed or sank {:.2} m", d[2]);
+    }
+
+    // Offboard stopped: HOLD, and the vehicle stays where it was.
+    // From the call: HOLD may be reported before `stop()` returns.
+    let stopped = f(&r, "offboard_stop_called_at");
+    let modes: Vec<(f64, &str)> = r["flight_modes"]
+        .as_array()
+        .expect("flight modes")
+        .iter()
+        .map(|m| (m[0].as_f64().expect("t"), m[1].as_str().expect("mode")))
+        .collect();
+    assert!(
+        modes.iter().any(|&(t, m)| m == "OFFBOARD" && t < stopped),
+        "never in offboard: {modes:?}"
+    );
+    let after: Vec<_> = modes.iter().filter(|(t, _)| *t >= stopped).collect();
+    assert_eq!(
+        after.iter().map(|(_, m)| *m).collect::<Vec<_>>(),
+        ["HOLD"],
+        "modes after offboard stopped: {modes:?}"
+    );
+    let (hold_at, hold_until) = (f(&r, "hold_at"), f(&r, "hold_until"));
+    assert!(
+        hold_until - hold_at >= 1.9,
+        "held {:.2} s",
+        hold_until - hold_at
+    );
+    let window: Vec<[f64; 3]> = positions
+        .iter()
+        .filter_map(|p| {
+            let q = [
+                p[0].as_f64()?,
+                p[1].as_f64()?,
+                p[2].as_f64()?,
+                p[3].as_f64()?,
+            ];
+            (q[0] >= hold_at && q[0] <= hold_until).then_some([q[1], q[2], q[3]])
+        })
+        .collect();
+    assert!(window.len() >= 15, "{} positions in the hold", window.len());
+    let drift = window
+        .iter()
+        .map(|q| {
+            ((q[0] - window[0][0]).powi(2)
+                + (q[1] - window[0][1]).powi(2)
+                + (q[2] - window[0][2]).powi(2))
+            .sqrt()
+        })
+        .fold(0.0, f64::max);
+    eprintln!(
+        "  hold: {:.1} s after offboard stopped, drift {drift:.3} m over {:.1} s ({} positions)",
+        hold_at - stopped,
+        hold_until - hold_at,
+        window.len()
+    );
+    assert!(
+        drift < 0.5,
+        "drifted {drift:.3} m in the hold (positions from the telemetry, noise ±0.05 m)"
+    );
 }

@@ -2,9 +2,10 @@
 //! its own (every call is given the simulated time), so it is tested directly.
 //!
 //! * Disarmed at boot, in MANUAL; `MAV_CMD_COMPONENT_ARM_DISARM` arms or disarms.
-//! * `MAV_CMD_DO_SET_MODE` to OFFBOARD is accepted only while setpoints stream (the newest
-//!   younger than `COM_OF_LOSS_T`, at least two in the last second), as PX4 requires; to
-//!   HOLD (AUTO.LOITER) always; other modes are denied.
+//! * `MAV_CMD_DO_SET_MODE` to OFFBOARD is accepted only while setpoints stream: the newest
+//!   younger than `COM_OF_LOSS_T`, the condition of PX4's `OffboardChecks` (one fresh setpoint
+//!   is enough, which is why MAVSDK's `offboard.start()` may follow its first setpoint at
+//!   once); to HOLD (AUTO.LOITER) always; other modes are denied.
 //! * In OFFBOARD and armed, the newest body-velocity setpoint is flown, bounded by PX4's
 //!   default limits (`MPC_XY_VEL_MAX` 12 m/s, `MPC_Z_VEL_MAX_UP` 3, `MPC_Z_VEL_MAX_DN` 1.5,
 //!   `MPC_MAN_Y_MAX` 150 °/s). No setpoint for `COM_OF_LOSS_T` → HOLD at the position of that
@@ -12,16 +13,24 @@
 //! * HOLD (and TAKEOFF, which climbs to its altitude and then holds) flies a position loop to
 //!   its target; disarmed, the inputs are zero.
 //! * Every `COMMAND_LONG` addressed to it is answered with a `COMMAND_ACK`;
-//!   `MAV_CMD_SET_MESSAGE_INTERVAL` sets a telemetry rate.
+//!   `MAV_CMD_SET_MESSAGE_INTERVAL` sets a telemetry rate. `MAV_CMD_REQUEST_MESSAGE` (and the
+//!   older `MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES`) queues the message for the vehicle to send
+//!   and is accepted only for the messages the vehicle can send, denied otherwise — as PX4's
+//!   `handle_request_message_command` answers.
+//! * A `PING` request (target 0/0) is returned to its sender, as PX4 does.
+//! * Home is where the vehicle is when the autopilot first sees it, and is set again on
+//!   arming (PX4 sets home while disarmed once the position is valid, and on arming).
+//! * Landed state as PX4's land detector reports it: landed while disarmed, in the air once
+//!   armed (taking off in TAKEOFF).
 //! * Setpoints that are not body velocities with the velocity-and-yaw-rate mask, or carry NaN,
 //!   are refused and counted; so are frames addressed to another system.
 
-use hexa_mavlink::dialect::{MavCmd, MavMessage, MavResult};
+use hexa_mavlink::dialect::{MavCmd, MavLandedState, MavMessage, MavResult};
 use hexa_mavlink::frames::command_from_setpoint;
 use hexa_mavlink::messages::{body_velocity_of, command_ack};
 use hexa_mavlink::{Firmware, FlightMode, MavHeader};
 use hexa_model::{Input, State, wrap_angle};
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 
 /// PX4's `COM_OF_LOSS_T` default \[s\].
 pub const OFFBOARD_LOSS_S: f64 = 1.0;
@@ -39,6 +48,8 @@ const HOLD_GAIN: f64 = 1.0;
 const HOLD_VEL_MAX: f64 = 2.0;
 /// Take-off is done within this distance of its altitude \[m\].
 const TAKEOFF_DONE_M: f64 = 0.1;
+/// `AUTOPILOT_VERSION`'s message id, what `MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES` asks for.
+pub const ID_AUTOPILOT_VERSION: u32 = 148;
 
 /// What the autopilot has counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -62,8 +73,6 @@ pub struct Autopilot {
     armed: bool,
     mode: FlightMode,
     loss_s: f64,
-    /// Arrival times of recent setpoints \[s\].
-    recent: VecDeque<f64>,
     /// The newest accepted setpoint as hexa's input, and its arrival.
     setpoint: Option<(f64, Input)>,
     /// Where HOLD (or TAKEOFF) flies to: `[x, y, z, ψ]`.
@@ -72,6 +81,12 @@ pub struct Autopilot {
     intervals: BTreeMap<u32, f64>,
     /// The `time_boot_ms` echoed by the newest setpoint.
     echoed_ms: Option<u32>,
+    /// The message ids the vehicle can send when asked (`MAV_CMD_REQUEST_MESSAGE`).
+    requestable: Vec<u32>,
+    /// Messages asked for and not yet sent, in order.
+    requested: Vec<u32>,
+    /// Home: when it was set \[s\] and where, `[x, y, z, ψ]`.
+    home: Option<(f64, [f64; 4])>,
     counts: AutopilotCounts,
 }
 
@@ -84,13 +99,53 @@ impl Autopilot {
             armed: false,
             mode: FlightMode::Manual,
             loss_s: offboard_loss_s,
-            recent: VecDeque::new(),
             setpoint: None,
             target: [0.0; 4],
             intervals: BTreeMap::new(),
             echoed_ms: None,
+            requestable: Vec::new(),
+            requested: Vec::new(),
+            home: None,
             counts: AutopilotCounts::default(),
         }
+    }
+
+    /// The same autopilot, accepting `MAV_CMD_REQUEST_MESSAGE` for these message ids (the ones
+    /// its vehicle can send); any other id is denied.
+    pub fn answering_requests_for(mut self, ids: &[u32]) -> Self {
+        self.requestable = ids.to_vec();
+        self
+    }
+
+    /// The messages asked for since the last call, in order, for the vehicle to send.
+    pub fn take_requested(&mut self) -> Vec<u32> {
+        std::mem::take(&mut self.requested)
+    }
+
+    /// Home, once known: when it was set \[s\] and where, `[x, y, z, ψ]` in hexa's frame.
+    pub fn home(&self) -> Option<(f64, [f64; 4])> {
+        self.home
+    }
+
+    /// The landed state as PX4's land detector reports it: landed while disarmed (PX4
+    /// considers a disarmed vehicle landed), taking off in TAKEOFF, in the air otherwise.
+    pub fn landed_state(&self) -> MavLandedState {
+        match (self.armed, self.mode) {
+            (false, _) => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+            (true, FlightMode::Takeoff) => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+            (true, _) => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+        }
+    }
+
+    /// Home is set where the vehicle is first seen.
+    fn see(&mut self, t: f64, x: &State) {
+        if self.home.is_none() {
+            self.set_home(t, x);
+        }
+    }
+
+    fn set_home(&mut self, t: f64, x: &State) {
+        self.home = Some((t, [x[0], x[1], x[2], x[3]]));
     }
 
     /// Armed.
@@ -118,11 +173,11 @@ impl Autopilot {
         self.echoed_ms.take()
     }
 
+    /// PX4's `OffboardChecks`: offboard is available while the newest setpoint is younger
+    /// than `COM_OF_LOSS_T`.
     fn streaming(&self, t: f64) -> bool {
-        let fresh = self
-            .setpoint
-            .is_some_and(|(at, _)| t - at <= self.loss_s + 1e-9);
-        fresh && self.recent.iter().filter(|&&a| t - a <= 1.0).count() >= 2
+        self.setpoint
+            .is_some_and(|(at, _)| t - at <= self.loss_s + 1e-9)
     }
 
     fn hold_here(&mut self, x: &State) {
@@ -130,6 +185,8 @@ impl Autopilot {
     }
 
     /// Handles one frame at simulated time `t` with the vehicle at `x`; returns the replies.
+    // PING is marked deprecated by MAVLink (superseded by TIMESYNC); PX4 and MAVSDK still use it.
+    #[allow(deprecated)]
     pub fn handle(
         &mut self,
         t: f64,
@@ -137,10 +194,20 @@ impl Autopilot {
         header: &MavHeader,
         msg: &MavMessage,
     ) -> Vec<MavMessage> {
+        self.see(t, x);
         let to = (header.system_id.min(255) as u8, header.component_id);
         let ours =
             |sys: u8, comp: u8| sys == self.system_id && (comp == 0 || comp == self.component_id);
         match msg {
+            // A ping request goes back to whoever sent it; a reply to someone's ping is not ours.
+            MavMessage::PING(p) if p.target_system == 0 && p.target_component == 0 => {
+                vec![MavMessage::PING(hexa_mavlink::dialect::PING_DATA {
+                    time_usec: p.time_usec,
+                    seq: p.seq,
+                    target_system: to.0,
+                    target_component: to.1,
+                })]
+            }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
                 if !ours(sp.target_system, sp.target_component) {
                     self.counts.other_target += 1;
@@ -150,10 +217,6 @@ impl Autopilot {
                     Ok(v) => {
                         self.counts.setpoints += 1;
                         self.setpoint = Some((t, Input::from(command_from_setpoint(&v))));
-                        self.recent.push_back(t);
-                        while self.recent.front().is_some_and(|&a| t - a > 1.0) {
-                            self.recent.pop_front();
-                        }
                         self.echoed_ms = Some(sp.time_boot_ms);
                     }
                     Err(_) => self.counts.setpoints_refused += 1,
@@ -174,6 +237,8 @@ impl Autopilot {
         }
     }
 
+    // MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES is superseded, but MAVSDK falls back to it.
+    #[allow(deprecated)]
     fn command(&mut self, t: f64, x: &State, cmd: MavCmd, p: [f32; 4]) -> MavResult {
         match cmd {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
@@ -181,6 +246,7 @@ impl Autopilot {
                     if !self.armed {
                         self.armed = true;
                         self.hold_here(x);
+                        self.set_home(t, x);
                         if self.mode == FlightMode::Manual {
                             self.mode = FlightMode::Hold;
                         }
@@ -240,13 +306,34 @@ impl Autopilot {
                 }
                 MavResult::MAV_RESULT_ACCEPTED
             }
-            MavCmd::MAV_CMD_REQUEST_MESSAGE => MavResult::MAV_RESULT_ACCEPTED,
+            MavCmd::MAV_CMD_REQUEST_MESSAGE => {
+                let id = p[0];
+                if id.is_finite() && id >= 0.0 {
+                    self.request(id.round() as u32)
+                } else {
+                    MavResult::MAV_RESULT_DENIED
+                }
+            }
+            // Superseded by MAV_CMD_REQUEST_MESSAGE, still answered by PX4 with AUTOPILOT_VERSION.
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => self.request(ID_AUTOPILOT_VERSION),
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    /// Queues message `id` if the vehicle can send it: accepted, else denied (PX4 denies what it
+    /// cannot send).
+    fn request(&mut self, id: u32) -> MavResult {
+        if self.requestable.contains(&id) {
+            self.requested.push(id);
+            MavResult::MAV_RESULT_ACCEPTED
+        } else {
+            MavResult::MAV_RESULT_DENIED
         }
     }
 
     /// The input to fly at time `t` from state `x` (and the offboard-loss failsafe's check).
     pub fn input(&mut self, t: f64, x: &State) -> Input {
+        self.see(t, x);
         if !self.armed {
             return Input::zeros();
         }
@@ -394,6 +481,94 @@ mod tests {
         );
         ap.handle(0.0, &x, &GCS, &other);
         assert_eq!(ap.counts().other_target, 1);
+    }
+
+    fn request_message(id: f32) -> MavMessage {
+        hexa_mavlink::messages::command_long(
+            (1, 1),
+            MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            [
+                id,
+                f32::NAN,
+                f32::NAN,
+                f32::NAN,
+                f32::NAN,
+                f32::NAN,
+                f32::NAN,
+            ],
+        )
+    }
+
+    #[test]
+    #[allow(deprecated)]
+    fn requested_messages_are_queued_only_when_the_vehicle_can_send_them() {
+        let mut ap = Autopilot::new(1, 1, OFFBOARD_LOSS_S).answering_requests_for(&[148, 242]);
+        let x = State::zeros();
+        assert_eq!(
+            ack(&ap.handle(0.0, &x, &GCS, &request_message(148.0))),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            ack(&ap.handle(0.0, &x, &GCS, &request_message(242.0))),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        // Nothing to send it with: denied, as PX4 denies a message it has no stream for.
+        assert_eq!(
+            ack(&ap.handle(0.0, &x, &GCS, &request_message(9999.0))),
+            MavResult::MAV_RESULT_DENIED
+        );
+        let capabilities = hexa_mavlink::messages::command_long(
+            (1, 1),
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        );
+        assert_eq!(
+            ack(&ap.handle(0.0, &x, &GCS, &capabilities)),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(ap.take_requested(), vec![148, 242, 148]);
+        assert!(ap.take_requested().is_empty());
+        // Without a vehicle that sends anything on request, every request is denied.
+        let mut bare = Autopilot::new(1, 1, OFFBOARD_LOSS_S);
+        assert_eq!(
+            ack(&bare.handle(0.0, &x, &GCS, &request_message(148.0))),
+            MavResult::MAV_RESULT_DENIED
+        );
+    }
+
+    #[test]
+    #[allow(deprecated)]
+    fn pings_come_back_to_their_sender_and_home_is_set_at_first_sight_and_on_arming() {
+        let mut ap = Autopilot::new(1, 1, OFFBOARD_LOSS_S);
+        let x = State::from_column_slice(&[1.0, 2.0, 3.0, 0.5, 0.0, 0.0, 0.0, 0.0]);
+        let ping = MavMessage::PING(hexa_mavlink::dialect::PING_DATA {
+            time_usec: 42,
+            seq: 7,
+            target_system: 0,
+            target_component: 0,
+        });
+        match ap.handle(0.5, &x, &GCS, &ping).as_slice() {
+            [MavMessage::PING(p)] => {
+                assert_eq!((p.time_usec, p.seq), (42, 7));
+                assert_eq!((p.target_system, p.target_component), (255, 190));
+            }
+            other => panic!("expected the ping back, got {other:?}"),
+        }
+        assert_eq!(ap.home(), Some((0.5, [1.0, 2.0, 3.0, 0.5])));
+        assert_eq!(
+            ap.landed_state(),
+            MavLandedState::MAV_LANDED_STATE_ON_GROUND
+        );
+        let moved = State::from_column_slice(&[4.0, 5.0, 6.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        ap.input(1.0, &moved);
+        assert_eq!(ap.home(), Some((0.5, [1.0, 2.0, 3.0, 0.5])), "set once");
+        ap.handle(2.0, &moved, &GCS, &arm((1, 1), true));
+        assert_eq!(
+            ap.home(),
+            Some((2.0, [4.0, 5.0, 6.0, 1.0])),
+            "set on arming"
+        );
+        assert_eq!(ap.landed_state(), MavLandedState::MAV_LANDED_STATE_IN_AIR);
     }
 
     #[test]

@@ -3,21 +3,37 @@
 //!
 //! It sends `HEARTBEAT` (hexarotor, `MAV_AUTOPILOT_PX4`, PX4's custom modes) and `SYS_STATUS`
 //! at 1 Hz, `LOCAL_POSITION_NED` and `ATTITUDE` of the measured state (the scenario's noise) at
-//! the control period unless `MAV_CMD_SET_MESSAGE_INTERVAL` says otherwise, and answers every
-//! command. The true state still goes on the bus (`true_state`, for the log's metrics), and so
+//! the control period, and as PX4 streams them by default (its normal-mode rates)
+//! `GLOBAL_POSITION_INT` at 5 Hz, `EXTENDED_SYS_STATE` at 1 Hz and `HOME_POSITION` at 0.5 Hz —
+//! each unless `MAV_CMD_SET_MESSAGE_INTERVAL` says otherwise. `MAV_CMD_REQUEST_MESSAGE` gets
+//! any of those or `AUTOPILOT_VERSION` sent once, before its `COMMAND_ACK`; a `PING` request is
+//! answered; every command is acknowledged.
+//!
+//! `SYS_STATUS` reports gyro, accelerometer, magnetometer, barometer and GPS present, enabled
+//! and healthy, and `MAV_SYS_STATUS_PREARM_CHECK` (PX4's "the pre-arm checks pass": arming is
+//! never refused here), which MAVSDK reads as "armable". The local NED frame's geodetic origin
+//! is PX4 SITL's default home (`PX4_HOME_LAT` 47.397742°, `PX4_HOME_LON` 8.545594°,
+//! `PX4_HOME_ALT` 488 m), projected as PX4's `MapProjection` does. `AUTOPILOT_VERSION` claims
+//! only what this vehicle implements: MAVLink 2 and `SET_POSITION_TARGET_LOCAL_NED` (no
+//! missions, parameters, `COMMAND_INT` or FTP), with no firmware version (it is not a PX4
+//! build) and no UID.
+//!
+//! The true state still goes on the bus (`true_state`, for the log's metrics), and so
 //! does its health, with the control-loop latency measured from each `LOCAL_POSITION_NED` sent
 //! to the first setpoint that echoes its `time_boot_ms` — the whole loop through the link.
 
-use crate::autopilot::{Autopilot, OFFBOARD_LOSS_S};
+use crate::autopilot::{Autopilot, ID_AUTOPILOT_VERSION, OFFBOARD_LOSS_S};
 use crate::loop_latency::LoopLatency;
 use crate::pacer::Pacer;
 use anyhow::{Context, bail};
 use hexa_bus::{Bus, topics};
 use hexa_mavlink::dialect::{
-    ATTITUDE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, MavAutopilot, MavMessage, MavModeFlag,
-    MavState, MavSysStatusSensor, MavType, SYS_STATUS_DATA,
+    ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
+    HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, MavAutopilot, MavMessage,
+    MavModeFlag, MavProtocolCapability, MavState, MavSysStatusSensor, MavSysStatusSensorExtended,
+    MavType, MavVtolState, SYS_STATUS_DATA,
 };
-use hexa_mavlink::frames::ned_state;
+use hexa_mavlink::frames::{NedState, Vector3, enu_to_ned, ned_state, yaw_enu_to_ned};
 use hexa_mavlink::{Endpoint, Firmware, FlightMode, LinkConfig, SigningKey};
 use hexa_msgs::{HealthState, ServiceKind, StateSource, VehicleState};
 use hexa_service::{Clock, Heartbeat, StopFlag};
@@ -30,6 +46,39 @@ const ID_HEARTBEAT: u32 = 0;
 const ID_SYS_STATUS: u32 = 1;
 const ID_ATTITUDE: u32 = 30;
 const ID_LOCAL_POSITION_NED: u32 = 32;
+const ID_GLOBAL_POSITION_INT: u32 = 33;
+const ID_HOME_POSITION: u32 = 242;
+const ID_EXTENDED_SYS_STATE: u32 = 245;
+
+/// What is streamed, in this order, and the default interval of each \[s\] (`None`: the control
+/// period).
+const STREAMS: [(u32, Option<f64>); 7] = [
+    (ID_ATTITUDE, None),
+    (ID_LOCAL_POSITION_NED, None),
+    (ID_GLOBAL_POSITION_INT, Some(0.2)),
+    (ID_HEARTBEAT, Some(1.0)),
+    (ID_SYS_STATUS, Some(1.0)),
+    (ID_EXTENDED_SYS_STATE, Some(1.0)),
+    (ID_HOME_POSITION, Some(2.0)),
+];
+
+/// What `MAV_CMD_REQUEST_MESSAGE` may ask for: the streams and `AUTOPILOT_VERSION`.
+const REQUESTABLE: [u32; 8] = [
+    ID_ATTITUDE,
+    ID_LOCAL_POSITION_NED,
+    ID_GLOBAL_POSITION_INT,
+    ID_HEARTBEAT,
+    ID_SYS_STATUS,
+    ID_EXTENDED_SYS_STATE,
+    ID_HOME_POSITION,
+    ID_AUTOPILOT_VERSION,
+];
+
+/// The geodetic origin of the local NED frame: PX4 SITL's default home (`PX4_HOME_LAT`,
+/// `PX4_HOME_LON` \[deg\], `PX4_HOME_ALT` \[m AMSL\]).
+const ORIGIN: (f64, f64, f64) = (47.397742, 8.545594, 488.0);
+/// PX4's `CONSTANTS_RADIUS_OF_EARTH` \[m\].
+const EARTH_RADIUS_M: f64 = 6_371_000.0;
 
 /// The simulated autopilot's flags.
 #[derive(Debug, Clone, clap::Args)]
@@ -109,11 +158,14 @@ fn heartbeat(ap: &Autopilot) -> MavMessage {
 }
 
 fn sys_status() -> MavMessage {
+    // PREARM_CHECK: PX4 sets it present and enabled, and healthy while arming would be allowed
+    // (here always: arming is never refused).
     let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_MAG
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS;
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
+        | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
     MavMessage::SYS_STATUS(SYS_STATUS_DATA {
         onboard_control_sensors_present: sensors,
         onboard_control_sensors_enabled: sensors,
@@ -121,7 +173,135 @@ fn sys_status() -> MavMessage {
         voltage_battery: 16_800,
         current_battery: -1,
         battery_remaining: 100,
+        // None of the extended sensors (the dialect's default would claim a recovery system).
+        onboard_control_sensors_present_extended: MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_enabled_extended: MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_health_extended: MavSysStatusSensorExtended::empty(),
         ..Default::default()
+    })
+}
+
+/// Latitude and longitude \[deg\] of a local NED `(north, east)` \[m\]: PX4's azimuthal
+/// equidistant `MapProjection::reproject` about [`ORIGIN`].
+fn reproject(north: f64, east: f64) -> (f64, f64) {
+    let (lat0, lon0) = (ORIGIN.0.to_radians(), ORIGIN.1.to_radians());
+    let (x, y) = (north / EARTH_RADIUS_M, east / EARTH_RADIUS_M);
+    let c = x.hypot(y);
+    if c == 0.0 {
+        return (ORIGIN.0, ORIGIN.1);
+    }
+    let (sin_c, cos_c) = c.sin_cos();
+    let (sin_lat0, cos_lat0) = lat0.sin_cos();
+    let lat = (cos_c * sin_lat0 + x * sin_c * cos_lat0 / c).asin();
+    let lon = lon0 + (y * sin_c).atan2(c * cos_lat0 * cos_c - x * sin_lat0 * sin_c);
+    (lat.to_degrees(), lon.to_degrees())
+}
+
+/// Degrees as MAVLink's `degE7`.
+fn deg_e7(deg: f64) -> i32 {
+    (deg * 1e7).round() as i32
+}
+
+/// An altitude below the origin's, NED `down` \[m\], as millimetres above mean sea level.
+fn amsl_mm(down: f64) -> i32 {
+    ((ORIGIN.2 - down) * 1e3).round() as i32
+}
+
+/// Home in NED: position and yaw.
+fn home_ned(home: &[f64; 4]) -> (Vector3<f64>, f64) {
+    (
+        enu_to_ned(Vector3::new(home[0], home[1], home[2])),
+        yaw_enu_to_ned(home[3]),
+    )
+}
+
+fn global_position_int(ap: &Autopilot, time_boot_ms: u32, s: &NedState) -> MavMessage {
+    let (lat, lon) = reproject(s.position.x, s.position.y);
+    let home_down = ap.home().map_or(0.0, |(_, h)| home_ned(&h).0.z);
+    let cm_s = |v: f64| (v * 100.0).round().clamp(-32_768.0, 32_767.0) as i16;
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms,
+        lat: deg_e7(lat),
+        lon: deg_e7(lon),
+        alt: amsl_mm(s.position.z),
+        relative_alt: ((home_down - s.position.z) * 1e3).round() as i32,
+        vx: cm_s(s.velocity.x),
+        vy: cm_s(s.velocity.y),
+        vz: cm_s(s.velocity.z),
+        // Centidegrees in [0, 36000).
+        hdg: ((s.yaw.to_degrees().rem_euclid(360.0) * 100.0).round() as u16) % 36_000,
+    })
+}
+
+fn home_position(ap: &Autopilot) -> Option<MavMessage> {
+    let (t, h) = ap.home()?;
+    let (p, yaw) = home_ned(&h);
+    let (lat, lon) = reproject(p.x, p.y);
+    let (s, c) = (yaw / 2.0).sin_cos();
+    Some(MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+        latitude: deg_e7(lat),
+        longitude: deg_e7(lon),
+        altitude: amsl_mm(p.z),
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        // Heading only, as PX4 sends it.
+        q: [c as f32, 0.0, 0.0, s as f32],
+        approach_x: 0.0,
+        approach_y: 0.0,
+        approach_z: 0.0,
+        time_usec: (t * 1e6).round() as u64,
+    }))
+}
+
+fn autopilot_version() -> MavMessage {
+    MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+        capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
+        ..Default::default()
+    })
+}
+
+/// Message `id` as the vehicle sends it now (`measure` gives the measured state, called only by
+/// the messages that carry it); `None` for a message it does not send (or home not yet known).
+fn message(
+    id: u32,
+    ap: &Autopilot,
+    time_boot_ms: u32,
+    measure: &mut dyn FnMut() -> NedState,
+) -> Option<MavMessage> {
+    Some(match id {
+        ID_HEARTBEAT => heartbeat(ap),
+        ID_SYS_STATUS => sys_status(),
+        ID_ATTITUDE => {
+            let s = measure();
+            MavMessage::ATTITUDE(ATTITUDE_DATA {
+                time_boot_ms,
+                yaw: s.yaw as f32,
+                yawspeed: s.yaw_rate as f32,
+                ..Default::default()
+            })
+        }
+        ID_LOCAL_POSITION_NED => {
+            let s = measure();
+            MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms,
+                x: s.position.x as f32,
+                y: s.position.y as f32,
+                z: s.position.z as f32,
+                vx: s.velocity.x as f32,
+                vy: s.velocity.y as f32,
+                vz: s.velocity.z as f32,
+            })
+        }
+        ID_GLOBAL_POSITION_INT => global_position_int(ap, time_boot_ms, &measure()),
+        ID_EXTENDED_SYS_STATE => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state: ap.landed_state(),
+        }),
+        ID_HOME_POSITION => return home_position(ap),
+        ID_AUTOPILOT_VERSION => autopilot_version(),
+        _ => return None,
     })
 }
 
@@ -171,7 +351,8 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
         m.mavlink_system_id,
         m.mavlink_component_id,
         m.offboard_loss_s,
-    );
+    )
+    .answering_requests_for(&REQUESTABLE);
     let period = scenario.spec.run.period_s;
     let h = plant.substep_s();
     let substeps = plant.substeps_per_period();
@@ -200,40 +381,22 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
             let time_boot_ms = (now_s * 1e3).round() as u32;
             // Telemetry due now, of one measurement.
             let mut measured = None;
-            for (id, default_s) in [(ID_ATTITUDE, period), (ID_LOCAL_POSITION_NED, period)] {
-                if !schedule.due(&ap, id, default_s, now_s) {
+            let mut measure =
+                || *measured.get_or_insert_with(|| ned_state(&plant.measure().into()));
+            for (id, default_s) in STREAMS {
+                if !schedule.due(&ap, id, default_s.unwrap_or(period), now_s) {
                     continue;
                 }
-                let x = *measured.get_or_insert_with(|| plant.measure());
-                let s = ned_state(&x.into());
-                if id == ID_ATTITUDE {
-                    send(&MavMessage::ATTITUDE(ATTITUDE_DATA {
-                        time_boot_ms,
-                        yaw: s.yaw as f32,
-                        yawspeed: s.yaw_rate as f32,
-                        ..Default::default()
-                    }))?;
-                } else {
-                    send(&MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                        time_boot_ms,
-                        x: s.position.x as f32,
-                        y: s.position.y as f32,
-                        z: s.position.z as f32,
-                        vx: s.velocity.x as f32,
-                        vy: s.velocity.y as f32,
-                        vz: s.velocity.z as f32,
-                    }))?;
+                let Some(msg) = message(id, &ap, time_boot_ms, &mut measure) else {
+                    continue;
+                };
+                send(&msg)?;
+                if id == ID_LOCAL_POSITION_NED {
                     sent_at.push_back((time_boot_ms, Instant::now()));
                     if sent_at.len() > 256 {
                         sent_at.pop_front();
                     }
                 }
-            }
-            if schedule.due(&ap, ID_HEARTBEAT, 1.0, now_s) {
-                send(&heartbeat(&ap))?;
-            }
-            if schedule.due(&ap, ID_SYS_STATUS, 1.0, now_s) {
-                send(&sys_status())?;
             }
             // Frames until the substep is due; each takes effect from the next substep.
             let due = pacer.wall_at(now_s + h);
@@ -244,7 +407,15 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
                 let x = plant.true_sample().x;
                 {
                     let mode_before = (ap.armed(), ap.mode());
-                    for reply in ap.handle(now_s, &x, &f.header, &f.message) {
+                    let replies = ap.handle(now_s, &x, &f.header, &f.message);
+                    // What was asked for goes out before the acknowledgement, as PX4 sends it.
+                    for id in ap.take_requested() {
+                        let mut measure = || ned_state(&plant.measure().into());
+                        if let Some(msg) = message(id, &ap, time_boot_ms, &mut measure) {
+                            send(&msg)?;
+                        }
+                    }
+                    for reply in replies {
                         send(&reply)?;
                     }
                     if (ap.armed(), ap.mode()) != mode_before {
@@ -283,7 +454,12 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
                 (_, false) => HealthState::Starting,
             };
             let link = link_stats(&rx, &ap);
-            health.beat_with(now_s + h, state, &[&link], tx.sent(), |m| latency.fill(m))?;
+            let (mode, armed) = (hexa_msgs::VehicleMode::from(ap.mode()), ap.armed());
+            health.beat_with(now_s + h, state, &[&link], tx.sent(), |m| {
+                latency.fill(m);
+                m.vehicle_mode = mode.code();
+                m.vehicle_armed = u32::from(armed);
+            })?;
         }
     }
     let last = plant.true_sample();
