@@ -809,3 +809,53 @@ fn mavsdk_flies_a_box_on_the_simulated_px4_and_it_holds_when_offboard_stops() {
         "drifted {drift:.3} m in the hold (positions from the telemetry, noise ±0.05 m)"
     );
 }
+
+/// Signing on both ends: a link with the wrong key never hears the autopilot and arms nothing;
+/// with the right key it hears it and arms it.
+#[test]
+fn with_signing_only_a_link_holding_the_key_reaches_the_vehicle() {
+    use hexa_msgs::{HealthState, ServiceKind};
+    let domain = hexa_tests::unique("mavkeys");
+    let dir = std::env::temp_dir();
+    let key = dir.join(format!("{domain}-right.key"));
+    let wrong = dir.join(format!("{domain}-wrong.key"));
+    std::fs::write(&key, "00112233445566778899aabbccddeeff".repeat(2)).expect("key");
+    std::fs::write(&wrong, "ffeeddccbbaa99887766554433221100".repeat(2)).expect("key");
+    let (key_arg, wrong_arg) = (key.display().to_string(), wrong.display().to_string());
+    let observer = hexa_tests::observe::Observer::start(iceoryx(&domain), "observer");
+    let (plant, port) = simulated_px4(&domain, &["--signing-key", &key_arg]);
+    let impostor = link(&domain, port, &["--signing-key", &wrong_arg]);
+    std::thread::sleep(Duration::from_secs(3));
+    let seen = observer.snapshot();
+    assert!(
+        seen.health_of(ServiceKind::VehicleLink)
+            .all(|h| h.state().is_ok_and(|s| s == HealthState::Starting)),
+        "the wrong key heard the autopilot"
+    );
+    assert!(
+        seen.health_of(ServiceKind::PlantSim)
+            .all(|h| h.vehicle_armed == 0),
+        "the wrong key armed the vehicle"
+    );
+    impostor.terminate().expect("link");
+    let since = hexa_msgs::wall_ns();
+    let owner = link(&domain, port, &["--signing-key", &key_arg]);
+    observer.wait_for("armed by the right key", Duration::from_secs(15), |s| {
+        s.health_of(ServiceKind::PlantSim)
+            .find(|h| h.wall_ns > since && h.vehicle_armed == 1)
+            .map(|_| ())
+    });
+    observer.wait_for(
+        "the right key hears the autopilot",
+        Duration::from_secs(5),
+        |s| {
+            s.first_health(ServiceKind::VehicleLink, HealthState::Ok, since)
+                .map(|_| ())
+        },
+    );
+    owner.terminate().expect("link");
+    plant.terminate().expect("plant");
+    observer.finish();
+    let _ = std::fs::remove_file(&key);
+    let _ = std::fs::remove_file(&wrong);
+}
