@@ -859,3 +859,54 @@ fn with_signing_only_a_link_holding_the_key_reaches_the_vehicle() {
     let _ = std::fs::remove_file(&key);
     let _ = std::fs::remove_file(&wrong);
 }
+
+/// `--arm --takeoff 2`: the simulated PX4 climbs 2 m above where it was armed and holds there.
+#[test]
+fn take_off_climbs_to_the_asked_height_and_holds() {
+    use hexa_msgs::{ServiceKind, VehicleMode};
+    let domain = hexa_tests::unique("mavtakeoff");
+    let observer = hexa_tests::observe::Observer::start(iceoryx(&domain), "observer");
+    let (plant, port) = simulated_px4(&domain, &[]);
+    let start_z = observer.wait_for("the plant's first state", Duration::from_secs(10), |s| {
+        s.true_state.first().map(|x| x.x[2])
+    });
+    let link = hexa_tests::spawn(
+        "vehicle-link",
+        &[
+            "vehicle-link".to_string(),
+            "--scenario".into(),
+            repo()
+                .join("deploy/scenarios/paper-sim.toml")
+                .display()
+                .to_string(),
+            "--domain".into(),
+            domain.clone(),
+            "--mavlink".into(),
+            format!("udpout:127.0.0.1:{port}"),
+            "--arm".into(),
+            "--takeoff".into(),
+            "2".into(),
+        ],
+    );
+    let held = observer.wait_for("hold after the take-off", Duration::from_secs(30), |s| {
+        let took_off = s
+            .health_of(ServiceKind::PlantSim)
+            .any(|h| h.vehicle_mode == VehicleMode::Takeoff.code());
+        let hold = s
+            .health_of(ServiceKind::PlantSim)
+            .filter(|h| h.vehicle_mode == VehicleMode::Hold.code())
+            .last()
+            .copied();
+        hold.filter(|_| took_off && s.true_state.last().is_some_and(|x| x.x[2] > start_z + 1.8))
+    });
+    observer.wait_sim(held.stamp_s + 3.0, Duration::from_secs(10));
+    let z = observer.snapshot().true_state.last().expect("states").x[2];
+    assert!(
+        (z - (start_z + 2.0)).abs() < 0.25,
+        "holding at {z:.2} m, asked for {:.2} m",
+        start_z + 2.0
+    );
+    link.terminate().expect("link");
+    plant.terminate().expect("plant");
+    observer.finish();
+}
