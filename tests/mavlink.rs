@@ -910,3 +910,49 @@ fn take_off_climbs_to_the_asked_height_and_holds() {
     plant.terminate().expect("plant");
     observer.finish();
 }
+
+/// An autopilot that sends `ODOMETRY` (local NED pose, body-FRD velocity) instead of
+/// `LOCAL_POSITION_NED` and `ATTITUDE` gives the same hexa state.
+#[test]
+fn odometry_from_a_pymavlink_autopilot_becomes_the_same_state() {
+    let py = PythonEnv::for_tests_with(PYMAVLINK);
+    let domain = hexa_tests::unique("mavodom");
+    let out = std::env::temp_dir().join(format!("{domain}.json"));
+    // Facing east (yaw π/2 from north), 0.5 m/s forward, turning at 0.2 rad/s about down.
+    let (mut vehicle, port) = python_vehicle(
+        &py,
+        &out,
+        &[
+            "--duration",
+            "3",
+            "--odometry",
+            "--ned",
+            "1,2,-3",
+            "--vel",
+            "0.5,0,0",
+            "--yaw",
+            "1.5707963",
+            "--yawspeed",
+            "0.2",
+        ],
+    );
+    let bus = Bus::open(&iceoryx(&domain), "test-odometry").expect("bus");
+    let mut states = bus.subscriber(topics::STATE).expect("subscriber");
+    let link = link(&domain, port, &[]);
+    let s = states
+        .recv_timeout(Duration::from_secs(5))
+        .expect("recv")
+        .expect("a state from ODOMETRY");
+    assert!(vehicle.wait().expect("vehicle").success());
+    link.terminate().expect("link");
+    let _ = std::fs::remove_file(&out);
+    // ENU (2, 1, 3), facing east is ψ = 0, 0.5 forward, counter-clockwise rate −0.2.
+    let want = [2.0, 1.0, 3.0, 0.0, 0.5, 0.0, 0.0, -0.2];
+    for (i, (got, w)) in s.x.iter().zip(want).enumerate() {
+        assert!(
+            (got - w).abs() < 1e-4,
+            "state[{i}] = {got}, want {w}: {:?}",
+            s.x
+        );
+    }
+}

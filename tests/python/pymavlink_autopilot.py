@@ -11,6 +11,7 @@ JSON to --out after --duration seconds.
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -27,6 +28,9 @@ ap.add_argument("--vel", default="0.5,0,0")
 ap.add_argument("--yaw", type=float, default=0.0)
 ap.add_argument("--yawspeed", type=float, default=0.0)
 ap.add_argument("--signing-key", default="")
+ap.add_argument("--odometry", action="store_true",
+                help="send ODOMETRY (local NED pose, body-FRD velocity) instead of "
+                     "LOCAL_POSITION_NED and ATTITUDE; --vel is then in the body frame")
 args = ap.parse_args()
 
 m = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=1, source_component=1)
@@ -61,8 +65,15 @@ while now() < args.duration:
         next_hb += 1.0
     if t >= next_tel:
         ms = int(now() * 1000)
-        mav.attitude_send(ms, 0.0, 0.0, args.yaw, 0.0, 0.0, args.yawspeed)
-        mav.local_position_ned_send(ms, x, y, z, vx, vy, vz)
+        if args.odometry:
+            q = [math.cos(args.yaw / 2), 0.0, 0.0, math.sin(args.yaw / 2)]
+            nan21 = [float("nan")] * 21
+            mav.odometry_send(ms * 1000, mavutil.mavlink.MAV_FRAME_LOCAL_NED,
+                              mavutil.mavlink.MAV_FRAME_BODY_FRD, x, y, z, q, vx, vy, vz,
+                              0.0, 0.0, args.yawspeed, nan21, nan21)
+        else:
+            mav.attitude_send(ms, 0.0, 0.0, args.yaw, 0.0, 0.0, args.yawspeed)
+            mav.local_position_ned_send(ms, x, y, z, vx, vy, vz)
         next_tel += 0.1
     msg = m.recv_match(blocking=True, timeout=0.005)
     if msg is None:
