@@ -956,3 +956,58 @@ fn odometry_from_a_pymavlink_autopilot_becomes_the_same_state() {
         );
     }
 }
+
+/// Announced as ArduPilot, the vehicle gets its conventions: velocities in
+/// `MAV_FRAME_BODY_OFFSET_NED` and GUIDED (custom mode 4) for offboard.
+#[test]
+fn an_ardupilot_vehicle_gets_guided_mode_and_its_body_frame() {
+    let py = PythonEnv::for_tests_with(PYMAVLINK);
+    let domain = hexa_tests::unique("mavapm");
+    let out = std::env::temp_dir().join(format!("{domain}.json"));
+    let (mut vehicle, port) = python_vehicle(
+        &py,
+        &out,
+        &[
+            "--duration",
+            "4",
+            "--arm-after",
+            "0",
+            "--firmware",
+            "ardupilot",
+        ],
+    );
+    let started = wall_s();
+    let link = link(&domain, port, &[]);
+    let bus = Bus::open(&iceoryx(&domain), "test-commander").expect("bus");
+    let mut commands = bus.publisher(topics::COMMAND).expect("publisher");
+    let mut seq = 0;
+    while wall_s() < started + 3.5 {
+        let c = VelocityCommand {
+            stamp_s: 0.0,
+            wall_ns: hexa_msgs::wall_ns(),
+            seq,
+            state_seq: 0,
+            state_wall_ns: 0,
+            u: [1.0, 0.5, 0.25, 0.1],
+            mode: CommandMode::Tracking.code(),
+            reserved: 0,
+        };
+        commands.publish(&c).expect("publish");
+        seq += 1;
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(vehicle.wait().expect("vehicle").success());
+    link.terminate().expect("link");
+    let r = records(&out);
+    let _ = std::fs::remove_file(&out);
+    let sps = r["setpoints"].as_array().expect("setpoints");
+    assert!(sps.len() > 10, "setpoints: {}", sps.len());
+    for sp in sps {
+        assert_eq!(sp["frame"], 9, "MAV_FRAME_BODY_OFFSET_NED: {sp}");
+        assert_eq!(sp["type_mask"], 0x05C7);
+        let zero = f(sp, "vx") == 0.0 && f(sp, "vy") == 0.0;
+        assert!(zero || (f(sp, "vy") + 0.5).abs() < 1e-6, "left is −y: {sp}");
+    }
+    assert!(sps.iter().any(|sp| f(sp, "vx") == 1.0), "the commands arrived");
+    assert_eq!(r["final_mode"], 4, "GUIDED: {r}");
+}

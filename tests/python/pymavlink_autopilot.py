@@ -28,6 +28,8 @@ ap.add_argument("--vel", default="0.5,0,0")
 ap.add_argument("--yaw", type=float, default=0.0)
 ap.add_argument("--yawspeed", type=float, default=0.0)
 ap.add_argument("--signing-key", default="")
+ap.add_argument("--firmware", choices=["px4", "ardupilot"], default="px4",
+                help="which autopilot to announce (heartbeat autopilot type and custom modes)")
 ap.add_argument("--odometry", action="store_true",
                 help="send ODOMETRY (local NED pose, body-FRD velocity) instead of "
                      "LOCAL_POSITION_NED and ATTITUDE; --vel is then in the body frame")
@@ -39,10 +41,11 @@ if args.signing_key:
 print("port", m.port.getsockname()[1], flush=True)
 
 mav = m.mav
-px4 = mavutil.mavlink.MAV_AUTOPILOT_PX4
-OFFBOARD = 6 << 16
-HOLD = (4 << 16) | (3 << 24)
-MANUAL = 1 << 16
+ardupilot = args.firmware == "ardupilot"
+autopilot = mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA if ardupilot else mavutil.mavlink.MAV_AUTOPILOT_PX4
+# Custom modes: ArduCopter's numbers (STABILIZE 0, LOITER 5) or PX4's main/sub mode bits.
+HOLD = 5 if ardupilot else (4 << 16) | (3 << 24)
+MANUAL = 0 if ardupilot else 1 << 16
 armed = False
 mode = MANUAL
 armed_at = None
@@ -61,7 +64,7 @@ while now() < args.duration:
     t = time.monotonic()
     if t >= next_hb:
         base = mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (128 if armed else 0)
-        mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_HEXAROTOR, px4, base, mode, 4 if armed else 3)
+        mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_HEXAROTOR, autopilot, base, mode, 4 if armed else 3)
         next_hb += 1.0
     if t >= next_tel:
         ms = int(now() * 1000)
@@ -96,7 +99,7 @@ while now() < args.duration:
             elif msg.param1 == 1 and not armed:
                 armed, mode, armed_at = True, HOLD, now()
         elif msg.command == mavutil.mavlink.MAV_CMD_DO_SET_MODE:
-            mode = (int(msg.param2) << 16) | (int(msg.param3) << 24)
+            mode = int(msg.param2) if ardupilot else (int(msg.param2) << 16) | (int(msg.param3) << 24)
         mav.command_ack_send(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
 
 json.dump({"setpoints": setpoints, "commands": commands, "armed_at": armed_at,
