@@ -147,6 +147,6 @@ mod tests {
             assert!(cfg.bus.zenoh.config_file.is_some(), "{}", path.display());
             files += 1;
         }
-        assert_eq!(files, 4);
+        assert_eq!(files, 5);
     }
 }
