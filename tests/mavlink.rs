@@ -396,7 +396,8 @@ fn service(name: &str, domain: &str) -> hexa::procs::Proc {
 }
 
 /// The link killed: the simulated PX4 holds within `COM_OF_LOSS_T` and stays where it was.
-/// The autopilot killed: the link reports degraded health and publishes no more states.
+/// The autopilot killed: the link reports degraded health and publishes no more states, and
+/// the controller, without states, reports degraded health.
 #[test]
 fn losing_either_end_gives_the_defined_safe_behaviour() {
     use hexa_msgs::{HealthState, ServiceKind};
@@ -459,6 +460,11 @@ fn losing_either_end_gives_the_defined_safe_behaviour() {
         after_s < 1.5 + 1.2,
         "degraded {after_s:.2} s after the autopilot died"
     );
+    // The controller, without states, reports degraded health and commands nothing.
+    observer.wait_for("the controller degraded", Duration::from_secs(10), |s| {
+        s.first_health(ServiceKind::Controller, HealthState::Degraded, dead_ns)
+            .map(|_| ())
+    });
     let states_then = observer.snapshot().state.len();
     std::thread::sleep(Duration::from_millis(500));
     assert_eq!(
@@ -1008,6 +1014,9 @@ fn an_ardupilot_vehicle_gets_guided_mode_and_its_body_frame() {
         let zero = f(sp, "vx") == 0.0 && f(sp, "vy") == 0.0;
         assert!(zero || (f(sp, "vy") + 0.5).abs() < 1e-6, "left is −y: {sp}");
     }
-    assert!(sps.iter().any(|sp| f(sp, "vx") == 1.0), "the commands arrived");
+    assert!(
+        sps.iter().any(|sp| f(sp, "vx") == 1.0),
+        "the commands arrived"
+    );
     assert_eq!(r["final_mode"], 4, "GUIDED: {r}");
 }
