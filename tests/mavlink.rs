@@ -1020,3 +1020,39 @@ fn an_ardupilot_vehicle_gets_guided_mode_and_its_body_frame() {
     );
     assert_eq!(r["final_mode"], 4, "GUIDED: {r}");
 }
+
+/// `hexa bench-link` on a short paper-sim: both loops flown, both latencies and the
+/// difference printed (the figures themselves are the machine's; nothing is asserted of them).
+#[test]
+fn bench_link_flies_both_loops_and_prints_both_latencies() {
+    let dir = std::env::temp_dir().join(hexa_tests::unique("benchlink"));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let models = repo().join("deploy/models");
+    let short = std::fs::read_to_string(repo().join("deploy/scenarios/paper-sim.toml"))
+        .expect("paper-sim")
+        .replace("duration_s = 100.0", "duration_s = 6.0")
+        .replace("metrics_from_s = 20.0", "metrics_from_s = 1.0")
+        .replace("\"../models/", &format!("\"{}/", models.display()));
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, short).expect("scenario");
+    let out = Command::new(hexa_tests::hexa_exe())
+        .args(["bench-link", "--rounds", "1", "--scenario"])
+        .arg(&scenario)
+        .output()
+        .expect("hexa bench-link");
+    let _ = std::fs::remove_dir_all(&dir);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for want in [
+        "iceoryx2",
+        "mavlink",
+        "median p50: iceoryx2",
+        "the link adds",
+    ] {
+        assert!(stdout.contains(want), "{want:?} missing:\n{stdout}");
+    }
+}
