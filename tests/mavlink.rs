@@ -34,6 +34,21 @@ fn wall_s() -> f64 {
         .as_secs_f64()
 }
 
+/// Forward 1, left 0.5, up 0.25 m/s, counter-clockwise 0.1 rad/s: a command whose every sign
+/// shows at the autopilot.
+fn known_command(seq: u64, state_seq: u64) -> VelocityCommand {
+    VelocityCommand {
+        stamp_s: 0.0,
+        wall_ns: hexa_msgs::wall_ns(),
+        seq,
+        state_seq,
+        state_wall_ns: 0,
+        u: [1.0, 0.5, 0.25, 0.1],
+        mode: CommandMode::Tracking.code(),
+        reserved: 0,
+    }
+}
+
 /// The pymavlink autopilot, started; returns it and its UDP port.
 fn python_vehicle(py: &PythonEnv, out: &Path, extra: &[&str]) -> (Child, u16) {
     let mut child = Command::new("python3")
@@ -121,17 +136,9 @@ fn a_pymavlink_autopilot_gets_body_velocities_in_its_frame_only_once_armed() {
         if let Some(s) = states.try_recv().expect("recv") {
             last_state = Some(s);
         }
-        let c = VelocityCommand {
-            stamp_s: 0.0,
-            wall_ns: hexa_msgs::wall_ns(),
-            seq,
-            state_seq: last_state.map_or(0, |s| s.seq),
-            state_wall_ns: 0,
-            u: [1.0, 0.5, 0.25, 0.1],
-            mode: CommandMode::Tracking.code(),
-            reserved: 0,
-        };
-        commands.publish(&c).expect("publish");
+        commands
+            .publish(&known_command(seq, last_state.map_or(0, |s| s.seq)))
+            .expect("publish");
         seq += 1;
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -988,17 +995,7 @@ fn an_ardupilot_vehicle_gets_guided_mode_and_its_body_frame() {
     let mut commands = bus.publisher(topics::COMMAND).expect("publisher");
     let mut seq = 0;
     while wall_s() < started + 3.5 {
-        let c = VelocityCommand {
-            stamp_s: 0.0,
-            wall_ns: hexa_msgs::wall_ns(),
-            seq,
-            state_seq: 0,
-            state_wall_ns: 0,
-            u: [1.0, 0.5, 0.25, 0.1],
-            mode: CommandMode::Tracking.code(),
-            reserved: 0,
-        };
-        commands.publish(&c).expect("publish");
+        commands.publish(&known_command(seq, 0)).expect("publish");
         seq += 1;
         std::thread::sleep(Duration::from_millis(100));
     }

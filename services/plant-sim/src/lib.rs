@@ -276,9 +276,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             lat.p50, lat.p99, lat.max, lat.commands
         );
     }
-    let linger = Instant::now() + Duration::from_secs_f64(args.linger_s.max(0.0));
-    while Instant::now() < linger && !stop.is_set() {
+    linger(args, &stop);
+    Ok(())
+}
+
+/// Stays `--linger-s` after the last message (or until a stop) so subscribers can drain.
+fn linger(args: &Args, stop: &StopFlag) {
+    let until = Instant::now() + Duration::from_secs_f64(args.linger_s.max(0.0));
+    while Instant::now() < until && !stop.is_set() {
         std::thread::sleep(Duration::from_millis(20));
     }
-    Ok(())
 }

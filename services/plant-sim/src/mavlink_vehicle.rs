@@ -40,7 +40,7 @@ use hexa_service::{Clock, Heartbeat, StopFlag};
 use hexa_sim::PlantRunner;
 use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 const ID_HEARTBEAT: u32 = 0;
 const ID_SYS_STATUS: u32 = 1;
@@ -490,9 +490,6 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
             lat.p50, lat.p99, lat.max, lat.commands
         );
     }
-    let linger = Instant::now() + Duration::from_secs_f64(args.linger_s.max(0.0));
-    while Instant::now() < linger && !stop.is_set() {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    crate::linger(args, &stop);
     Ok(())
 }
