@@ -335,10 +335,7 @@ pub fn run(args: &crate::Args, endpoint: &Endpoint) -> anyhow::Result<()> {
     )?;
     let mut true_pub = bus.publisher(topics::TRUE_STATE)?;
     let mut health = Heartbeat::new(&bus, ServiceKind::PlantSim)?;
-    let signing = match &m.signing_key {
-        Some(p) => Some(SigningKey::load(p)?),
-        None => None,
-    };
+    let signing = m.signing_key.as_deref().map(SigningKey::load).transpose()?;
     let (tx, rx) = hexa_mavlink::open(&LinkConfig {
         endpoint: endpoint.clone(),
         system_id: m.mavlink_system_id,

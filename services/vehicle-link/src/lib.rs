@@ -152,10 +152,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let bus = Bus::open(&bus_config, hexa_service::ServiceName::VehicleLink.as_str())?;
     let mut state_pub = bus.publisher(topics::STATE)?;
     let mut health = Heartbeat::new(&bus, ServiceKind::VehicleLink)?;
-    let signing = match &args.signing_key {
-        Some(p) => Some(SigningKey::load(p)?),
-        None => None,
-    };
+    let signing = args
+        .signing_key
+        .as_deref()
+        .map(SigningKey::load)
+        .transpose()?;
     let (tx, rx) = hexa_mavlink::open(&LinkConfig {
         endpoint: args.mavlink.clone(),
         system_id: args.system_id,
