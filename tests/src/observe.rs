@@ -38,12 +38,14 @@ pub struct Seen {
     pub health: Vec<Health>,
     /// `obstacles`.
     pub obstacles: Vec<ObstacleSeen>,
+    /// `plan`: the stamp and the number of points of each.
+    pub plan: Vec<(f64, u32)>,
     /// The observer's link counters, one per topic of [`STAT_TOPICS`] in its order.
-    pub stats: [LinkStats; 6],
+    pub stats: [LinkStats; 7],
 }
 
 /// The topics of [`Seen::stats`], in its order.
-pub const STAT_TOPICS: [TopicName; 6] = TopicName::ALL;
+pub const STAT_TOPICS: [TopicName; 7] = TopicName::ALL;
 
 impl Seen {
     /// The simulated time now: the newest true-state stamp (0 before the plant starts).
@@ -139,6 +141,7 @@ impl Observer {
             let mut telemetry = bus.subscriber(topics::TELEMETRY)?;
             let mut health = bus.subscriber(topics::HEALTH)?;
             let mut obstacles = bus.subscriber(topics::OBSTACLES)?;
+            let mut plan = bus.subscriber(topics::PLAN)?;
             let _ = ready_tx.send(());
             while !st.load(Ordering::Relaxed) {
                 let first = true_state.recv_timeout(Duration::from_millis(5))?;
@@ -166,6 +169,9 @@ impl Observer {
                         count: m.count,
                     });
                 }
+                while let Some(m) = plan.try_recv()? {
+                    g.plan.push((m.stamp_s, m.count));
+                }
                 g.stats = STAT_TOPICS.map(|topic| match topic {
                     TopicName::State => *state.stats(),
                     TopicName::TrueState => *true_state.stats(),
@@ -173,6 +179,7 @@ impl Observer {
                     TopicName::Obstacles => *obstacles.stats(),
                     TopicName::Telemetry => *telemetry.stats(),
                     TopicName::Health => *health.stats(),
+                    TopicName::Plan => *plan.stats(),
                 });
             }
             Ok(())

@@ -76,6 +76,7 @@ impl Stack {
             log: dir.join("log.mcap"),
             record_scenario: false,
             extra: opts.extra,
+            live: None,
         };
         Self {
             domain,

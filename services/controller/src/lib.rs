@@ -87,6 +87,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut obstacle_sub = bus.subscriber(topics::OBSTACLES)?;
     let mut commands = bus.publisher(topics::COMMAND)?;
     let mut telemetry = bus.publisher(topics::TELEMETRY)?;
+    let mut plans = bus.publisher(topics::PLAN)?;
+    let (sample_time_s, radius_m) = (
+        scenario.spec.controller.nmpc.sample_time_s,
+        scenario.spec.plant.radius_m,
+    );
     let mut heartbeat = Heartbeat::new(&bus, ServiceKind::Controller)?;
     let deadline = if lockstep {
         Deadline::IterationsOnly
@@ -238,6 +243,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     degraded,
                 };
                 telemetry.publish(&convert::telemetry(&r.telemetry, &meta))?;
+                if let Some(plan) = controller
+                    .nmpc()
+                    .plan()
+                    .and_then(|p| convert::plan(p, &meta, sample_time_s, radius_m))
+                {
+                    plans.publish(&plan)?;
+                }
                 tel_seq += 1;
                 health = if degraded {
                     HealthState::Degraded

@@ -29,12 +29,36 @@ pub struct BenchLinkArgs {
 
 /// One run's figures.
 #[derive(Debug, Clone, Copy)]
-struct Figures {
-    p50_ms: f64,
-    p99_ms: f64,
-    commands: u64,
-    rmse_m: f64,
-    violations: u64,
+pub(crate) struct Figures {
+    /// Control-loop latency p50 \[ms\].
+    pub p50_ms: f64,
+    /// Control-loop latency p99 \[ms\].
+    pub p99_ms: f64,
+    /// Commands the latency was measured on.
+    pub commands: u64,
+    /// Position rmse \[m\].
+    pub rmse_m: f64,
+    /// Substeps inside a safety sphere.
+    pub violations: u64,
+}
+
+/// The figures of `hexa run --json`'s file.
+pub(crate) fn read_figures(json: &std::path::Path) -> anyhow::Result<Figures> {
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(json).with_context(|| format!("reading {}", json.display()))?,
+    )?;
+    let lat = &m["control_loop_latency_ms"];
+    let num = |v: &serde_json::Value, what: &str| {
+        v.as_f64()
+            .with_context(|| format!("{what} missing from the metrics"))
+    };
+    Ok(Figures {
+        p50_ms: num(&lat["p50"], "control_loop_latency_ms.p50")?,
+        p99_ms: num(&lat["p99"], "control_loop_latency_ms.p99")?,
+        commands: lat["commands"].as_u64().unwrap_or(0),
+        rmse_m: num(&m["rmse_pos_m"], "rmse_pos_m")?,
+        violations: m["safety_violations"].as_u64().unwrap_or(0),
+    })
 }
 
 fn fly(scenario: &PathBuf, speed: f64, mavlink: bool) -> anyhow::Result<Figures> {
@@ -67,23 +91,13 @@ fn fly(scenario: &PathBuf, speed: f64, mavlink: bool) -> anyhow::Result<Figures>
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json)?)?;
+    let figures = read_figures(&json);
     let _ = std::fs::remove_dir_all(&dir);
-    let lat = &m["control_loop_latency_ms"];
-    let num = |v: &serde_json::Value, what: &str| {
-        v.as_f64()
-            .with_context(|| format!("{what} missing from the metrics"))
-    };
-    Ok(Figures {
-        p50_ms: num(&lat["p50"], "control_loop_latency_ms.p50")?,
-        p99_ms: num(&lat["p99"], "control_loop_latency_ms.p99")?,
-        commands: lat["commands"].as_u64().unwrap_or(0),
-        rmse_m: num(&m["rmse_pos_m"], "rmse_pos_m")?,
-        violations: m["safety_violations"].as_u64().unwrap_or(0),
-    })
+    figures
 }
 
-fn median(v: &mut [f64]) -> f64 {
+/// The median of `v` (sorted in place).
+pub(crate) fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n % 2 == 1 {

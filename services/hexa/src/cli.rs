@@ -49,6 +49,9 @@ pub enum Command {
     Controller(hexa_controller::Args),
     /// The MCAP recorder service (also the `logger` binary).
     Logger(hexa_logger::Args),
+    /// Serve the flight live to Foxglove over its WebSocket protocol (also the `viewer`
+    /// binary).
+    Viewer(hexa_viewer::Args),
     /// Forward topics between this host's iceoryx2 domain and Zenoh (the hexa-bridge service).
     Bridge(hexa_bridge::Args),
     /// Link hexa to a PX4 or ArduPilot autopilot over MAVLink 2 (also the `vehicle-link`
@@ -59,6 +62,9 @@ pub enum Command {
     /// The control-loop latency through the MAVLink vehicle link beside the iceoryx2-only
     /// loop, same scenario, same machine.
     BenchLink(crate::bench_link::BenchLinkArgs),
+    /// The control-loop latency with the live viewer and its clients (one of them stalled)
+    /// beside the loop without it, same scenario, same machine.
+    BenchLive(crate::bench_live::BenchLiveArgs),
     /// Identify the velocity dynamics (DMDc, Euler–Lagrange) from a log or CSV, validate on
     /// held-out data, and write model files.
     Sysid(crate::sysid_cmd::SysidArgs),
@@ -115,9 +121,11 @@ pub fn main() -> ExitCode {
         Command::ObstacleGen(args) => hexa_obstacle_gen::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Controller(args) => hexa_controller::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Logger(args) => hexa_logger::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Viewer(args) => hexa_viewer::run(&args).map(|()| ExitCode::SUCCESS),
         Command::VehicleLink(args) => hexa_vehicle_link::run(&args).map(|()| ExitCode::SUCCESS),
         Command::BenchTransport(args) => crate::bench_transport::run(&args),
         Command::BenchLink(args) => crate::bench_link::run(&args),
+        Command::BenchLive(args) => crate::bench_live::run(&args),
         Command::Sysid(args) => crate::sysid_cmd::run(&args),
     };
     match result {

@@ -25,6 +25,8 @@ pub struct StackSpec {
     pub record_scenario: bool,
     /// Extra flags per service, after the common ones.
     pub extra: BTreeMap<ServiceName, Vec<String>>,
+    /// The live viewer's `--listen` address (a stack run with `--live`).
+    pub live: Option<String>,
 }
 
 /// The vehicle-link's UDP address, from its `ready` line (`… (local 127.0.0.1:PORT) …`): the
@@ -48,6 +50,14 @@ impl StackSpec {
                     v.extend(["--scenario".into(), scenario]);
                 }
             }
+            ServiceName::Viewer => v.extend([
+                "--scenario".into(),
+                scenario,
+                "--listen".into(),
+                self.live
+                    .clone()
+                    .unwrap_or_else(|| hexa_viewer::DEFAULT_LISTEN.to_string()),
+            ]),
             ServiceName::VehicleLink => v.extend([
                 "--scenario".into(),
                 scenario,
@@ -95,6 +105,7 @@ mod tests {
                 ServiceName::ObstacleGen,
                 vec!["--random".into(), "3".into()],
             )]),
+            live: Some("127.0.0.1:0".into()),
         }
     }
 
@@ -102,7 +113,10 @@ mod tests {
     #[test]
     fn every_services_command_line_parses() {
         let s = spec();
-        for name in ServiceName::START_ORDER_MAVLINK {
+        for name in ServiceName::START_ORDER_MAVLINK
+            .into_iter()
+            .chain([ServiceName::Viewer])
+        {
             let mut argv = vec!["hexa".to_string()];
             argv.extend(s.argv(name));
             let cli = crate::cli::Cli::try_parse_from(&argv)

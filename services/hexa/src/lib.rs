@@ -17,12 +17,14 @@
 
 pub mod bench_control;
 pub mod bench_link;
+pub mod bench_live;
 pub mod bench_solve;
 pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
 pub mod cpu_latency;
 pub mod launch;
+pub mod live_client;
 pub mod pause_probe;
 pub mod procs;
 pub mod reference;

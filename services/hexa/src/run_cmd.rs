@@ -46,6 +46,11 @@ pub struct RunArgs {
     /// loopback (real time only).
     #[arg(long, value_enum)]
     pub vehicle_link: Option<VehicleLinkKind>,
+    /// Serve the flight live to Foxglove (the viewer service, Foxglove WebSocket protocol) at
+    /// HOST:PORT; without a value on 127.0.0.1:8765 (this host only). Open Foxglove, "Open
+    /// connection", `ws://HOST:PORT`, and load `deploy/foxglove/hexa-layout.json`.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = hexa_viewer::DEFAULT_LISTEN)]
+    pub live: Option<String>,
     /// Real time: hold the kernel's CPU wake-up latency request (/dev/cpu_dma_latency) at this
     /// many µs for the run (0: idle CPUs poll; on a VM they then never halt to the hypervisor,
     /// whose wake-ups dominate the latency tail). Needs root; idle cores spin while it holds.
@@ -143,7 +148,12 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
             ServiceName::ObstacleGen,
             vec!["--random".into(), a.random_obstacles.to_string()],
         )]),
+        live: a.live.clone(),
     };
+    if let Some(listen) = &a.live {
+        // A bad address fails here, before any service starts.
+        hexa_viewer::parse_listen(listen)?;
+    }
     let mavlink = a.vehicle_link == Some(VehicleLinkKind::Mavlink);
     if mavlink && a.clock != Clock::Realtime {
         bail!("--vehicle-link mavlink flies in real time: drop --clock lockstep");
@@ -156,6 +166,18 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     } else {
         (&ServiceName::START_ORDER, &ServiceName::STOP_ORDER)
     };
+    // The viewer starts after the logger and stops before it (the flight is over by then).
+    let with_viewer = |order: &[ServiceName], after: ServiceName| -> Vec<ServiceName> {
+        let mut v = order.to_vec();
+        if a.live.is_some()
+            && let Some(k) = v.iter().position(|&s| s == after)
+        {
+            v.insert(k + 1, ServiceName::Viewer);
+        }
+        v
+    };
+    let start_order = with_viewer(start_order, ServiceName::Logger);
+    let stop_order = with_viewer(stop_order, ServiceName::ObstacleGen);
     let mut services: Vec<Service> = start_order
         .iter()
         .map(|&name| Service::new(&spec, name))
@@ -176,6 +198,9 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
                 .extend(["--mavlink".into(), format!("udpout:{addr}")]);
         }
         let ready = s.start().with_context(|| format!("starting {}", s.name))?;
+        if s.name == ServiceName::Viewer {
+            eprintln!("hexa run: {ready}");
+        }
         if s.name == ServiceName::VehicleLink {
             let addr = crate::launch::local_address(&ready)
                 .with_context(|| format!("reading the vehicle-link's address from {ready:?}"))?;
@@ -258,7 +283,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         eprintln!();
     }
     // Stop the others, the logger last so it records everything.
-    for &name in stop_order {
+    for &name in &stop_order {
         if let Some(s) = services.iter_mut().find(|s| s.name == name)
             && let Some(p) = s.proc.take()
         {

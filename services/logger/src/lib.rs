@@ -1,5 +1,7 @@
 //! The logger service: subscribes to every topic and writes an MCAP file (one channel per
-//! topic, JSON messages with JSON schemas — Foxglove and the `mcap` CLI open it), flushed at
+//! topic, JSON messages with JSON schemas — Foxglove and the `mcap` CLI open it — and beside
+//! them the Foxglove-native view of [`hexa_scene`], drawn with the `--scenario`'s reference
+//! and safety radius when one is given), flushed at
 //! least every `--flush-s` so a killed logger loses at most that much. On SIGINT/SIGTERM it
 //! drains what is queued, writes the summary and prints the message counts.
 //!
@@ -12,6 +14,7 @@
 use hexa_bus::{Bus, LinkStats, Subscriber};
 use hexa_log::{Channel, Recorder};
 use hexa_msgs::{HealthState, Message, ServiceKind, Topic, TopicName, TopicVisitor};
+use hexa_scene::{SceneRecorder, SceneSettings};
 use hexa_service::{BusArgs, Heartbeat, StopFlag};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -47,9 +50,14 @@ trait Recording {
     /// The topic.
     fn topic(&self) -> TopicName;
     /// Waits up to `timeout` for a message and records it; true when one came.
-    fn record_next(&mut self, rec: &mut Recorder, timeout: Duration) -> anyhow::Result<bool>;
+    fn record_next(
+        &mut self,
+        rec: &mut Recorder,
+        view: &mut SceneRecorder,
+        timeout: Duration,
+    ) -> anyhow::Result<bool>;
     /// Records everything waiting; returns how many.
-    fn drain(&mut self, rec: &mut Recorder) -> anyhow::Result<usize>;
+    fn drain(&mut self, rec: &mut Recorder, view: &mut SceneRecorder) -> anyhow::Result<usize>;
     /// The subscription's counters.
     fn stats(&self) -> &LinkStats;
 }
@@ -59,18 +67,23 @@ impl<T: Message> Recording for Tap<T> {
         self.channel.topic().name()
     }
 
-    fn record_next(&mut self, rec: &mut Recorder, timeout: Duration) -> anyhow::Result<bool> {
+    fn record_next(
+        &mut self,
+        rec: &mut Recorder,
+        view: &mut SceneRecorder,
+        timeout: Duration,
+    ) -> anyhow::Result<bool> {
         let Some(m) = self.sub.recv_timeout(timeout)? else {
             return Ok(false);
         };
-        rec.record(&self.channel, &m, hexa_msgs::wall_ns())?;
+        view.record(rec, &self.channel, &m, hexa_msgs::wall_ns())?;
         Ok(true)
     }
 
-    fn drain(&mut self, rec: &mut Recorder) -> anyhow::Result<usize> {
+    fn drain(&mut self, rec: &mut Recorder, view: &mut SceneRecorder) -> anyhow::Result<usize> {
         let mut n = 0;
         while let Some(m) = self.sub.try_recv()? {
-            rec.record(&self.channel, &m, hexa_msgs::wall_ns())?;
+            view.record(rec, &self.channel, &m, hexa_msgs::wall_ns())?;
             n += 1;
         }
         Ok(n)
@@ -113,11 +126,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     )?;
     let out = output_path(&args.out);
     let mut rec = Recorder::create(&out, Duration::from_secs_f64(args.flush_s.max(0.01)))?;
+    let mut view_settings = SceneSettings::bare(bus.vehicle());
     if let Some(path) = &args.scenario {
         let text = std::fs::read_to_string(path)
             .map_err(|e| anyhow::anyhow!("reading the scenario {}: {e}", path.display()))?;
         rec.record_scenario(path, &text)?;
+        let scenario = hexa_scenario::Scenario::load(path)?;
+        view_settings = SceneSettings::from_scenario(&scenario, bus.vehicle());
     }
+    let mut view = SceneRecorder::new(view_settings);
     let mut taps = TopicName::ALL
         .into_iter()
         .map(|t| t.visit(OpenTap(&bus)))
@@ -129,11 +146,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         // The message waited for does not count: while the plant runs one always comes, and
         // only a pass that drained nothing ends a stopping logger.
         for tap in taps.iter_mut().filter(|t| t.topic() == PACING) {
-            tap.record_next(&mut rec, Duration::from_millis(10))?;
+            tap.record_next(&mut rec, &mut view, Duration::from_millis(10))?;
         }
         let mut n = 0;
         for tap in &mut taps {
-            n += tap.drain(&mut rec)?;
+            n += tap.drain(&mut rec, &mut view)?;
         }
         rec.flush_if_due()?;
         let links: Vec<&LinkStats> = taps.iter().map(|t| t.stats()).collect();

@@ -3,7 +3,7 @@
 //! liveliness, the same strings on both transports.
 
 pub use hexa_msgs::topic::{
-    COMMAND, HEALTH, InvalidName, OBSTACLES, STATE, TELEMETRY, TRUE_STATE, Topic, TopicName,
+    COMMAND, HEALTH, InvalidName, OBSTACLES, PLAN, STATE, TELEMETRY, TRUE_STATE, Topic, TopicName,
     TopicVisitor, VehicleId, check_name, liveliness_key, liveliness_pattern,
     node_of_liveliness_key,
 };

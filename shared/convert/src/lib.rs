@@ -18,7 +18,8 @@ mod dataset;
 pub use dataset::{DatasetError, StateSource, dataset};
 
 use hexa_msgs::{
-    CommandMode, ControllerTelemetry, Obstacle, ObstacleSet, SolveOutcome, VelocityCommand,
+    CommandMode, ControllerTelemetry, Obstacle, ObstacleSet, PLAN_CAPACITY, SolveOutcome,
+    VelocityCommand,
 };
 use hexa_nmpc::{ObstacleEstimate, Telemetry, TickOutcome};
 
@@ -181,9 +182,59 @@ pub fn command(
     }
 }
 
+/// The plan message of an NMPC plan whose states are `sample_time_s` apart, stamped with the
+/// plan's start time (`meta` gives the sequence numbers): each state's position, every `stride`-th state when the horizon has more points than a message carries
+/// (`dt_s` is then `stride · sample_time_s`). `None` when a position is not finite.
+pub fn plan(
+    plan: &hexa_nmpc::Plan,
+    meta: &TickMeta,
+    sample_time_s: f64,
+    radius_m: f64,
+) -> Option<hexa_msgs::Plan> {
+    let stride = plan.x.len().div_ceil(PLAN_CAPACITY).max(1);
+    let positions: Vec<[f64; 3]> = plan
+        .x
+        .iter()
+        .step_by(stride)
+        .map(|x| [x[0], x[1], x[2]])
+        .collect();
+    let msg = hexa_msgs::Plan::new(
+        plan.t0_s,
+        meta.seq,
+        meta.state_seq,
+        sample_time_s * stride as f64,
+        radius_m,
+        &positions,
+    )
+    .ok()?;
+    msg.problem().is_none().then_some(msg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_long_plan_is_thinned_to_the_capacity_and_a_bad_one_withheld() {
+        let mut p = hexa_nmpc::Plan::zeros(200);
+        p.t0_s = 12.5;
+        for (k, x) in p.x.iter_mut().enumerate() {
+            x[0] = k as f64;
+        }
+        let m = plan(&p, &meta(), 0.1, 0.3).expect("a finite plan");
+        assert!(m.count as usize <= PLAN_CAPACITY);
+        let stride = 201usize.div_ceil(PLAN_CAPACITY);
+        assert!((m.dt_s - 0.1 * stride as f64).abs() < 1e-12);
+        assert_eq!(m.as_slice()[1][0], stride as f64);
+        assert_eq!(
+            (m.stamp_s, m.seq, m.state_seq, m.radius_m),
+            (12.5, 7, 9, 0.3)
+        );
+        let short = hexa_nmpc::Plan::zeros(20);
+        assert_eq!(plan(&short, &meta(), 0.1, 0.0).map(|m| m.count), Some(21));
+        p.x[0][2] = f64::NAN;
+        assert!(plan(&p, &meta(), 0.1, 0.3).is_none());
+    }
 
     fn meta() -> TickMeta {
         TickMeta {

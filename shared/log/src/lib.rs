@@ -14,7 +14,8 @@ mod schema;
 mod write;
 
 pub use read::{Log, LogError, read_log, read_run_logs};
-pub use write::{Channel, Recorder, RecorderError};
+pub use schema::for_topic as json_schema;
+pub use write::{Channel, EncodedChannel, Recorder, RecorderError};
 
 /// The metadata record holding the scenario a run flew: keys [`SCENARIO_PATH_KEY`] (the file
 /// it was loaded from) and [`SCENARIO_TOML_KEY`] (its text).

@@ -1,7 +1,7 @@
 //! Reading the log back into typed messages.
 
 use hexa_msgs::{
-    ControllerTelemetry, Health, ObstacleSet, TopicName, VehicleState, VelocityCommand,
+    ControllerTelemetry, Health, ObstacleSet, Plan, TopicName, VehicleState, VelocityCommand,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -42,6 +42,8 @@ pub struct Log {
     pub telemetry: Vec<ControllerTelemetry>,
     /// Heartbeats.
     pub health: Vec<Health>,
+    /// The NMPC's plans.
+    pub plan: Vec<Plan>,
     /// Messages per MCAP topic.
     pub counts: BTreeMap<String, u64>,
     /// Metadata records by name (the last of each name wins).
@@ -106,6 +108,7 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
             Some(TopicName::Obstacles) => push(&mut log.obstacles, &msg.data),
             Some(TopicName::Telemetry) => push(&mut log.telemetry, &msg.data),
             Some(TopicName::Health) => push(&mut log.health, &msg.data),
+            Some(TopicName::Plan) => push(&mut log.plan, &msg.data),
             None => true,
         };
         log.unreadable += u64::from(!ok);
@@ -128,6 +131,7 @@ impl Log {
         join(&mut self.obstacles, later.obstacles, |m| m.stamp_s);
         join(&mut self.telemetry, later.telemetry, |m| m.stamp_s);
         join(&mut self.health, later.health, |m| m.stamp_s);
+        join(&mut self.plan, later.plan, |m| m.stamp_s);
         for (topic, n) in later.counts {
             *self.counts.entry(topic).or_insert(0) += n;
         }

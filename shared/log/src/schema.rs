@@ -56,6 +56,11 @@ pub fn for_topic(topic: TopicName) -> (String, serde_json::Value) {
             "state": int(), "pid": int(), "vehicle_mode": int(), "vehicle_armed": int(),
             "reserved": int()
         }),
+        TopicName::Plan => serde_json::json!({
+            "stamp_s": num(), "wall_ns": int(), "seq": int(), "state_seq": int(),
+            "dt_s": num(), "radius_m": num(),
+            "positions": { "type": "array", "items": array(3) }
+        }),
     };
     (
         format!("hexa.{name}"),
@@ -67,7 +72,7 @@ pub fn for_topic(topic: TopicName) -> (String, serde_json::Value) {
 mod tests {
     use super::*;
     use hexa_msgs::{
-        CommandMode, ControllerTelemetry, Health, HealthState, ObstacleSet, ServiceKind,
+        CommandMode, ControllerTelemetry, Health, HealthState, ObstacleSet, Plan, ServiceKind,
         StateSource, VehicleState, VelocityCommand,
     };
     use std::collections::BTreeSet;
@@ -120,6 +125,9 @@ mod tests {
             TopicName::Health => {
                 serde_json::to_value(Health::new(ServiceKind::PlantSim, HealthState::Ok, 1, 0.0))
             }
+            TopicName::Plan => serde_json::to_value(
+                Plan::new(0.0, 0, 0, 0.1, 0.2, &[[0.0; 3]]).expect("one point"),
+            ),
         };
         value.expect("json")
     }

@@ -56,6 +56,22 @@ impl<T: Message> Channel<T> {
     }
 }
 
+/// A channel whose messages arrive encoded by someone else (Foxglove's protobuf schemas, for
+/// one), declared with its own schema.
+#[derive(Debug, Clone, Copy)]
+pub struct EncodedChannel<'a> {
+    /// The MCAP topic.
+    pub topic: &'a str,
+    /// The schema's name.
+    pub schema_name: &'a str,
+    /// The schema's encoding (`protobuf`, `jsonschema`).
+    pub schema_encoding: &'a str,
+    /// The schema.
+    pub schema: &'a [u8],
+    /// The messages' encoding (`protobuf`, `json`).
+    pub message_encoding: &'a str,
+}
+
 /// An MCAP recorder.
 pub struct Recorder {
     writer: mcap::Writer<BufWriter<File>>,
@@ -133,16 +149,59 @@ impl Recorder {
             path: self.path.clone(),
             message: e.to_string(),
         })?;
+        self.write(channel, topic, &data, log_time_ns, msg.wall_ns())
+    }
+
+    /// Records `data`, already encoded, on `channel` (declared on first use), logged at
+    /// `log_time_ns` and published at `publish_time_ns`.
+    pub fn record_encoded(
+        &mut self,
+        channel: &EncodedChannel<'_>,
+        data: &[u8],
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<(), RecorderError> {
+        let id = match self.channels.get(channel.topic) {
+            Some(&c) => c,
+            None => {
+                let schema_id = self
+                    .writer
+                    .add_schema(channel.schema_name, channel.schema_encoding, channel.schema)
+                    .map_err(|e| self.err(e))?;
+                let c = self
+                    .writer
+                    .add_channel(
+                        schema_id,
+                        channel.topic,
+                        channel.message_encoding,
+                        &BTreeMap::new(),
+                    )
+                    .map_err(|e| self.err(e))?;
+                self.channels.insert(channel.topic.to_string(), c);
+                c
+            }
+        };
+        self.write(id, channel.topic, data, log_time_ns, publish_time_ns)
+    }
+
+    fn write(
+        &mut self,
+        channel: u16,
+        topic: &str,
+        data: &[u8],
+        log_time: u64,
+        publish_time: u64,
+    ) -> Result<(), RecorderError> {
         let seq = self.sequence.entry(channel).or_insert(0);
         *seq = seq.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id: channel,
             sequence: *seq,
-            log_time: log_time_ns,
-            publish_time: msg.wall_ns(),
+            log_time,
+            publish_time,
         };
         self.writer
-            .write_to_known_channel(&header, &data)
+            .write_to_known_channel(&header, data)
             .map_err(|e| self.err(e))?;
         *self.counts.entry(topic.to_string()).or_insert(0) += 1;
         self.dirty = true;

@@ -21,6 +21,8 @@ code_enum!(
         Launcher = 5,
         /// The MAVLink link to an autopilot.
         VehicleLink = 6,
+        /// The live viewer (Foxglove WebSocket server).
+        Viewer = 7,
     }
 );
 

@@ -17,6 +17,7 @@
 mod command;
 mod health;
 mod obstacles;
+mod plan;
 mod state;
 mod telemetry;
 pub mod topic;
@@ -25,6 +26,7 @@ mod wire;
 pub use command::{CommandMode, VelocityCommand};
 pub use health::{Health, HealthState, ServiceKind, VehicleMode};
 pub use obstacles::{OBSTACLE_CAPACITY, Obstacle, ObstacleSet};
+pub use plan::{PLAN_CAPACITY, Plan, PlanTooLong};
 pub use state::{StateSource, VehicleState};
 pub use telemetry::{ControllerTelemetry, SolveOutcome};
 pub use topic::{InvalidName, Topic, TopicName, TopicVisitor, VehicleId};

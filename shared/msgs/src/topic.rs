@@ -6,7 +6,9 @@
 //! expression alike) and `hexa/<vehicle>/alive/<node>` for liveliness; a log channel is the
 //! data key with a leading `/` (`/hexa/<vehicle>/<topic>`, as Foxglove shows topics).
 
-use crate::{ControllerTelemetry, Health, Message, ObstacleSet, VehicleState, VelocityCommand};
+use crate::{
+    ControllerTelemetry, Health, Message, ObstacleSet, Plan, VehicleState, VelocityCommand,
+};
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 
@@ -73,7 +75,7 @@ impl std::fmt::Display for VehicleId {
 }
 
 /// Every topic hexa's services exchange. Spelled in files and flags as in [`TopicName::as_str`]
-/// (`state`, `true_state`, `command`, `obstacles`, `telemetry`, `health`).
+/// (`state`, `true_state`, `command`, `obstacles`, `telemetry`, `health`, `plan`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
@@ -91,17 +93,21 @@ pub enum TopicName {
     Telemetry,
     /// Heartbeats of every service ([`Health`]).
     Health,
+    /// The NMPC's predicted positions over the horizon, controller → viewers and other
+    /// vehicles ([`Plan`]).
+    Plan,
 }
 
 impl TopicName {
     /// Every topic, in the order logs, exports and listings use.
-    pub const ALL: [TopicName; 6] = [
+    pub const ALL: [TopicName; 7] = [
         TopicName::State,
         TopicName::TrueState,
         TopicName::Command,
         TopicName::Obstacles,
         TopicName::Telemetry,
         TopicName::Health,
+        TopicName::Plan,
     ];
 
     /// The name in files, flags and keys.
@@ -113,6 +119,7 @@ impl TopicName {
             TopicName::Obstacles => "obstacles",
             TopicName::Telemetry => "telemetry",
             TopicName::Health => "health",
+            TopicName::Plan => "plan",
         }
     }
 
@@ -151,6 +158,7 @@ impl TopicName {
             TopicName::Obstacles => visitor.visit(OBSTACLES),
             TopicName::Telemetry => visitor.visit(TELEMETRY),
             TopicName::Health => visitor.visit(HEALTH),
+            TopicName::Plan => visitor.visit(PLAN),
         }
     }
 }
@@ -209,6 +217,8 @@ pub const OBSTACLES: Topic<ObstacleSet> = Topic::new(TopicName::Obstacles);
 pub const TELEMETRY: Topic<ControllerTelemetry> = Topic::new(TopicName::Telemetry);
 /// Heartbeats of every service.
 pub const HEALTH: Topic<Health> = Topic::new(TopicName::Health);
+/// The NMPC's plan, controller → viewers and other vehicles.
+pub const PLAN: Topic<Plan> = Topic::new(TopicName::Plan);
 
 /// `hexa/<vehicle>`: the prefix of every key of a vehicle.
 fn vehicle_prefix(vehicle: &VehicleId) -> String {

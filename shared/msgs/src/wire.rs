@@ -1,7 +1,8 @@
 //! The Zenoh wire form: `postcard(SCHEMA_VERSION, tag, message)`, one encoder and one decoder.
 
 use crate::{
-    ControllerTelemetry, Health, OBSTACLE_CAPACITY, ObstacleSet, VehicleState, VelocityCommand,
+    ControllerTelemetry, Health, OBSTACLE_CAPACITY, ObstacleSet, Plan, VehicleState,
+    VelocityCommand,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -9,7 +10,8 @@ use serde::de::DeserializeOwned;
 /// The wire schema version; a decoder refuses any other. 2: the health message carries the
 /// plant's control-loop latency. 3: the telemetry carries the margin, the sides tried and the
 /// dead time. 4: the health message carries the vehicle's mode and arming (vehicle link).
-pub const SCHEMA_VERSION: u16 = 4;
+/// 5: the plan message.
+pub const SCHEMA_VERSION: u16 = 5;
 
 /// What every message type provides.
 pub trait Message:
@@ -147,3 +149,7 @@ message!(Health, 5, "health", |m| code(m.service())
             m.vehicle_armed
         )))
     }));
+message!(Plan, 6, "plan", |m| match m.problem() {
+    None => Ok(()),
+    Some(p) => Err(DecodeError::Invalid(p)),
+});

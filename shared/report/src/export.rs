@@ -17,8 +17,25 @@ pub fn columns(topic: TopicName) -> &'static [(&'static str, &'static str)] {
         TopicName::Obstacles => OBSTACLE_COLUMNS,
         TopicName::Telemetry => TELEMETRY_COLUMNS,
         TopicName::Health => HEALTH_COLUMNS,
+        TopicName::Plan => PLAN_COLUMNS,
     }
 }
+
+const PLAN_COLUMNS: &[(&str, &str)] = &[
+    (
+        "stamp_s",
+        "simulated time of the state the plan starts from [s]",
+    ),
+    ("wall_ns", "publication wall time [ns since the epoch]"),
+    ("seq", "plan sequence number"),
+    ("state_seq", "sequence number of the state it starts from"),
+    ("k", "point index (0: the state the plan starts from)"),
+    ("t_s", "simulated time of the point: stamp_s + k dt_s [s]"),
+    ("x", "planned position east [m]"),
+    ("y", "planned position north [m]"),
+    ("z", "planned position up [m]"),
+    ("radius_m", "the vehicle's radius [m]"),
+];
 
 const COMMAND_COLUMNS: &[(&str, &str)] = &[
     (
@@ -203,6 +220,7 @@ fn rows(log: &Log, topic: TopicName) -> String {
         TopicName::Obstacles => obstacle_rows(log),
         TopicName::Telemetry => telemetry_rows(log),
         TopicName::Health => health_rows(log),
+        TopicName::Plan => plan_rows(log),
     }
 }
 
@@ -240,6 +258,21 @@ fn obstacle_rows(log: &Log) -> String {
                 b,
                 "{},{},{},{},{x},{y},{z},{vx},{vy},{vz},{}",
                 set.stamp_s, set.wall_ns, set.seq, o.id, o.radius
+            );
+        }
+    }
+    b
+}
+
+fn plan_rows(log: &Log) -> String {
+    let mut b = String::new();
+    for p in &log.plan {
+        for (k, [x, y, z]) in p.as_slice().iter().enumerate() {
+            let t = p.stamp_s + k as f64 * p.dt_s;
+            let _ = writeln!(
+                b,
+                "{},{},{},{},{k},{t},{x},{y},{z},{}",
+                p.stamp_s, p.wall_ns, p.seq, p.state_seq, p.radius_m
             );
         }
     }

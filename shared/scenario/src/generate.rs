@@ -232,6 +232,7 @@ impl RandomScenario {
             plant: PlantSpec {
                 model: nominal.clone(),
                 command_delay_s: delay,
+                radius_m: 0.0,
                 mismatch,
             },
             controller: ControllerSpec {

@@ -115,6 +115,10 @@ pub struct PlantSpec {
     /// latency); applied at plant-substep resolution.
     #[serde(default)]
     pub command_delay_s: f64,
+    /// The vehicle's own radius \[m\]: what viewers draw and other vehicles keep clear of
+    /// beyond `r_safe`. 0 by default: the paper folds the vehicle's size into `r_safe`.
+    #[serde(default)]
+    pub radius_m: f64,
     /// Unmodelled dynamics (actuator lag, drag); none by default.
     #[serde(default)]
     pub mismatch: MismatchSpec,
@@ -272,6 +276,10 @@ impl ScenarioFile {
         let d = self.plant.command_delay_s;
         if !(d.is_finite() && (0.0..=2.0).contains(&d)) {
             return Err("plant.command_delay_s: must be in [0, 2] s".into());
+        }
+        let radius = self.plant.radius_m;
+        if !(radius.is_finite() && (0.0..=10.0).contains(&radius)) {
+            return Err("plant.radius_m: must be in [0, 10] m".into());
         }
         if !r.metrics_from_s.is_finite() {
             return Err("run.metrics_from_s: must be finite".into());

@@ -14,6 +14,8 @@ pub enum ServiceName {
     PlantSim,
     /// The MAVLink link to an autopilot (stacks that fly through MAVLink).
     VehicleLink,
+    /// The live viewer (stacks run with `--live`).
+    Viewer,
 }
 
 /// What a supervisor does when a service exits with an error.
@@ -73,6 +75,7 @@ impl ServiceName {
             ServiceName::ObstacleGen => "obstacle-gen",
             ServiceName::PlantSim => "plant-sim",
             ServiceName::VehicleLink => "vehicle-link",
+            ServiceName::Viewer => "viewer",
         }
     }
 

@@ -7,12 +7,14 @@ use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::plant::TrueSample;
 use crate::runners::{ControllerRunner, PlantRunner};
 use hexa_model::{Input, State};
-use hexa_nmpc::{BuildError, Deadline, ObstacleEstimate, Pose, Telemetry, TickError, TickResult};
+use hexa_nmpc::{
+    BuildError, Deadline, ObstacleEstimate, Plan, Pose, Telemetry, TickError, TickResult,
+};
 use hexa_scenario::Scenario;
 use nalgebra::Vector3;
 
 /// One control tick as recorded.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TickRecord {
     /// Tick time \[s\].
     pub t_s: f64,
@@ -22,6 +24,8 @@ pub struct TickRecord {
     pub command: Input,
     /// The controller's figures (`None` when the state was refused).
     pub telemetry: Option<Telemetry>,
+    /// The plan the tick made (`None` when the state was refused or the controller has none).
+    pub plan: Option<Plan>,
 }
 
 /// Progress of a run, reported once per simulated second.
@@ -73,6 +77,11 @@ pub trait LoopController {
         last_command: Input,
         obstacles: &[ObstacleEstimate],
     ) -> Result<Result<TickResult, TickError>, SimError>;
+
+    /// The plan of the last tick that made one, if the controller shows it.
+    fn plan(&self) -> Option<&Plan> {
+        None
+    }
 }
 
 impl LoopController for ControllerRunner {
@@ -91,6 +100,10 @@ impl LoopController for ControllerRunner {
             obstacles,
             Deadline::IterationsOnly,
         ))
+    }
+
+    fn plan(&self) -> Option<&Plan> {
+        self.nmpc().plan()
     }
 }
 
@@ -140,29 +153,31 @@ pub fn run_lockstep_with(
         let t = tick as f64 * period;
         let measured = plant.measure();
         obstacles_at(scenario, t, &mut obstacles);
-        let (command, telemetry) = match controller.tick(t, measured, last_command, &obstacles)? {
-            Ok(r) => {
-                acc.add_tick(&r.telemetry);
-                (r.command, Some(r.telemetry))
-            }
-            Err(
-                TickError::NonFiniteState
-                | TickError::NonFiniteCommand
-                | TickError::OutOfRange { .. }
-                | TickError::PredictionDiverged { .. },
-            ) => {
-                acc.add_rejected_state();
-                (Input::zeros(), None)
-            }
-            Err(e @ TickError::BadReference { .. }) => {
-                unreachable!("the reference window always has N poses: {e}")
-            }
-        };
+        let (command, telemetry, plan) =
+            match controller.tick(t, measured, last_command, &obstacles)? {
+                Ok(r) => {
+                    acc.add_tick(&r.telemetry);
+                    (r.command, Some(r.telemetry), controller.plan().cloned())
+                }
+                Err(
+                    TickError::NonFiniteState
+                    | TickError::NonFiniteCommand
+                    | TickError::OutOfRange { .. }
+                    | TickError::PredictionDiverged { .. },
+                ) => {
+                    acc.add_rejected_state();
+                    (Input::zeros(), None, None)
+                }
+                Err(e @ TickError::BadReference { .. }) => {
+                    unreachable!("the reference window always has N poses: {e}")
+                }
+            };
         records.push(TickRecord {
             t_s: t,
             measured,
             command,
             telemetry,
+            plan,
         });
         plant.advance_period(&command, |s| {
             record_sample(scenario, &s, &mut obstacles_true, &mut acc);
