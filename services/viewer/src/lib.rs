@@ -254,8 +254,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let links: Vec<&LinkStats> = taps.iter().map(|t| t.stats()).collect();
         heartbeat.beat(last_s, HealthState::Ok, &links, view.published)?;
     }
-    // Closing the server ends every client's connection cleanly.
-    server.stop().wait_blocking();
+    // Stop accepting and close the connections, but wait for none of them: a client that
+    // stopped reading could hold a graceful close forever.
+    server.stop().detach_all();
     println!("viewer: published {} messages", view.published);
     Ok(())
 }
