@@ -56,8 +56,15 @@ fn check_view(found: &serde_json::Value, log: &Path, obstacles: usize) {
         let n = c["count"].as_u64().expect("a count");
         assert!(n > 0, "{topic}: no messages");
         assert_eq!(c["decoded"], n, "{topic}: every message decodes");
-        assert_eq!(found["summary_counts"][topic], n, "{topic}: the summary's count");
-        assert_eq!(ours.counts.get(topic), Some(&n), "{topic}: our reader's count");
+        assert_eq!(
+            found["summary_counts"][topic], n,
+            "{topic}: the summary's count"
+        );
+        assert_eq!(
+            ours.counts.get(topic),
+            Some(&n),
+            "{topic}: our reader's count"
+        );
     }
     let ids: BTreeSet<String> = found["entity_ids"]
         .as_array()
@@ -86,7 +93,12 @@ fn layout_topics() -> BTreeSet<String> {
             let topic = value.split_once('.').map_or(value, |(t, _)| t);
             topics.insert(topic.to_string());
         }
-        for topic in panel["topics"].as_object().into_iter().flatten().map(|(k, _)| k) {
+        for topic in panel["topics"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|(k, _)| k)
+        {
             topics.insert(topic.clone());
         }
     }
@@ -107,7 +119,11 @@ fn a_sim_logs_view_decodes_with_foxglove_schemas() {
         .arg(&json)
         .output()
         .expect("hexa sim runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let log = dir.join("log.mcap");
     let found = read_with_foxglove_schemas(&py, &log);
     check_view(&found, &log, 3);
@@ -118,13 +134,18 @@ fn a_sim_logs_view_decodes_with_foxglove_schemas() {
         serde_json::from_str(&std::fs::read_to_string(&json).expect("metrics")).expect("JSON");
     let true_min = metrics["min_clearance_m"].as_f64().expect("a clearance")
         - metrics["safety_radius_m"].as_f64().expect("r_safe");
-    let view_min = found["min_view_clearance_m"].as_f64().expect("view clearances");
+    let view_min = found["min_view_clearance_m"]
+        .as_f64()
+        .expect("view clearances");
     assert!(
         view_min >= true_min - 1e-9 && view_min - true_min < 0.02,
         "view {view_min} against the run's {true_min}"
     );
     assert_eq!(metrics["safety_violations"], 0);
-    assert_eq!(found["red_safety_spheres"], 0, "no sphere entered, none drawn red");
+    assert_eq!(
+        found["red_safety_spheres"], 0,
+        "no sphere entered, none drawn red"
+    );
 
     let channels: BTreeSet<String> = found["channels"]
         .as_object()
@@ -133,7 +154,10 @@ fn a_sim_logs_view_decodes_with_foxglove_schemas() {
         .cloned()
         .collect();
     let missing: Vec<String> = layout_topics().difference(&channels).cloned().collect();
-    assert!(missing.is_empty(), "the layout names channels the log lacks: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "the layout names channels the log lacks: {missing:?}"
+    );
 }
 
 /// The `ws://` URL in `hexa run`'s stderr line for the viewer.
@@ -153,7 +177,14 @@ fn the_live_view_serves_the_flight_and_a_stalled_client_holds_nothing_up() {
     let mut run = Command::new(hexa_tests::hexa_exe())
         .arg("run")
         .arg(hexa_tests::stack::paper_sim())
-        .args(["--speed", "4", "--quiet", "--no-report", "--live", "127.0.0.1:0"])
+        .args([
+            "--speed",
+            "4",
+            "--quiet",
+            "--no-report",
+            "--live",
+            "127.0.0.1:0",
+        ])
         .arg("--out")
         .arg(&dir)
         .arg("--json")
@@ -166,7 +197,10 @@ fn the_live_view_serves_the_flight_and_a_stalled_client_holds_nothing_up() {
     let (url_tx, url_rx) = std::sync::mpsc::channel();
     let echo = std::thread::spawn(move || {
         let mut text = String::new();
-        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
             if let Some(url) = viewer_url(&line) {
                 let _ = url_tx.send(url);
             }
@@ -178,7 +212,10 @@ fn the_live_view_serves_the_flight_and_a_stalled_client_holds_nothing_up() {
     let url = url_rx
         .recv_timeout(Duration::from_secs(60))
         .expect("hexa run prints the viewer's address");
-    assert!(url.starts_with("ws://127.0.0.1:"), "bound to loopback: {url}");
+    assert!(
+        url.starts_with("ws://127.0.0.1:"),
+        "bound to loopback: {url}"
+    );
 
     // The stalled client subscribes to everything and never reads again.
     let mut stalled = LiveClient::connect(&url, Duration::from_secs(20)).expect("connects");
@@ -191,7 +228,11 @@ fn the_live_view_serves_the_flight_and_a_stalled_client_holds_nothing_up() {
     assert_eq!(stalled.channels()["/hexa/hexa1/state"].encoding, "json");
     stalled.subscribe(&all).expect("subscribes");
 
-    let watched = ["/hexa/hexa1/state", "/hexa/hexa1/foxglove/scene", "/hexa/hexa1/plan"];
+    let watched = [
+        "/hexa/hexa1/state",
+        "/hexa/hexa1/foxglove/scene",
+        "/hexa/hexa1/plan",
+    ];
     let readers: Vec<_> = (0..2)
         .map(|_| {
             let url = url.clone();
