@@ -83,6 +83,18 @@ services:
     ipc: "service:logger"
     network_mode: none
     depends_on: [logger]
+  # The live view on the ground (Foxglove WebSocket), from the ground's shared memory: open
+  # ws://localhost:8765 in Foxglove. Published on the host's loopback only; HEXA_VIEWER_PUBLISH
+  # (127.0.0.1:8765) moves it.
+  viewer:
+    <<: *service
+    command: ["viewer", "--listen", "0.0.0.0:8765", "--config", "/etc/hexa/services/default.toml",
+              "--scenario", *scenario]
+    volumes: [ground-iox:/tmp/iceoryx2]
+    ipc: "service:logger"
+    network_mode: bridge
+    ports: ["${HEXA_VIEWER_PUBLISH:-127.0.0.1:8765}:8765"]
+    depends_on: [logger]
   logger:
     <<: *service
     command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml",

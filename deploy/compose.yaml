@@ -7,7 +7,8 @@
 #
 # The plant flies the scenario in real time and exits when it ends; `docker-compose down`
 # then stops the others (SIGTERM: each exits 0, the logger closes its MCAP file first).
-# Variables: HEXA_IMAGE (hexa:local), HEXA_SCENARIO (in the image), HEXA_LOG_DIR (./runs).
+# Variables: HEXA_IMAGE (hexa:local), HEXA_SCENARIO (in the image), HEXA_LOG_DIR (./runs),
+# HEXA_VIEWER_PUBLISH (127.0.0.1:8765: where the live view is published on the host).
 
 x-service: &service
   image: ${HEXA_IMAGE:-hexa:local}
@@ -42,6 +43,15 @@ services:
     <<: *service
     command: ["obstacle-gen", "--scenario", "${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}",
               "--config", "/etc/hexa/services/default.toml"]
+    depends_on: [logger]
+  # The live view (Foxglove WebSocket): open ws://localhost:8765 in Foxglove. Published on the
+  # host's loopback only; HEXA_VIEWER_PUBLISH (127.0.0.1:8765) moves it.
+  viewer:
+    <<: *service
+    command: ["viewer", "--listen", "0.0.0.0:8765", "--config", "/etc/hexa/services/default.toml",
+              "--scenario", "${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}"]
+    network_mode: bridge
+    ports: ["${HEXA_VIEWER_PUBLISH:-127.0.0.1:8765}:8765"]
     depends_on: [logger]
   plant-sim:
     <<: *service

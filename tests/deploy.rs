@@ -1,6 +1,7 @@
 //! Docker deployments (issue 7): real containers, real TLS, real Zenoh, nothing mocked.
 //!
-//! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: four containers over iceoryx2.
+//! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: five containers over iceoryx2,
+//!   the live viewer among them (a Foxglove WebSocket client receives the state and the scene).
 //! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
 //!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
@@ -104,7 +105,29 @@ fn one_host_compose_flies_paper_sim() {
         return;
     }
     let mut d = Deployment::new("onehost", "compose.yaml", None);
-    fly(&mut d, "log.mcap", 4);
+    d.up();
+    // The live view, as Foxglove would open it: the state and the scene as the flight goes.
+    let url = format!("ws://{}", d.published("viewer", 8765));
+    let mut live = hexa::live_client::LiveClient::connect(&url, Duration::from_secs(60))
+        .unwrap_or_else(|e| panic!("the compose viewer at {url}: {e:#}"));
+    let watched = ["/hexa/hexa1/state", "/hexa/hexa1/foxglove/scene"];
+    live.subscribe(&watched).expect("subscribes");
+    let mut seen = std::collections::BTreeMap::<String, u64>::new();
+    let until = std::time::Instant::now() + Duration::from_secs(60);
+    while seen.len() < watched.len() || seen.values().any(|&n| n < 20) {
+        assert!(
+            std::time::Instant::now() < until,
+            "the compose viewer sent only {seen:?} in 60 s"
+        );
+        if let Some(m) = live
+            .next(Duration::from_secs(1))
+            .expect("the viewer stays up")
+        {
+            *seen.entry(m.topic).or_insert(0) += 1;
+        }
+    }
+    drop(live);
+    fly(&mut d, "log.mcap", 5);
     // The README's next step: `hexa report` on the compose log (its scenario is recorded).
     let report = d.dir.join("report");
     run(Command::new(hexa_tests::hexa_exe())
@@ -130,7 +153,7 @@ fn split_ground_controller_flies_paper_sim() {
         Some("split-ground.env"),
     );
     d.make_certs();
-    fly(&mut d, "ground.mcap", 8);
+    fly(&mut d, "ground.mcap", 9);
 }
 
 #[test]
@@ -144,7 +167,7 @@ fn split_onboard_controller_flies_paper_sim() {
         Some("split-onboard.env"),
     );
     d.make_certs();
-    fly(&mut d, "ground.mcap", 8);
+    fly(&mut d, "ground.mcap", 9);
 }
 
 /// The vehicle deployment: the loop closes through MAVLink between the companion computer's
@@ -157,7 +180,7 @@ fn vehicle_compose_flies_paper_sim_through_mavlink() {
     }
     let mut d = Deployment::new("vehicle", "compose.vehicle.yaml", None);
     d.make_certs();
-    fly(&mut d, "air.mcap", 9);
+    fly(&mut d, "air.mcap", 10);
     let ground = hexa_log::read_log(&d.log("ground.mcap")).expect("the ground log");
     assert!(
         ground.true_state.len() > 1000 && !ground.telemetry.is_empty(),
@@ -324,7 +347,7 @@ fn split_partition_and_rogues() {
     );
     let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
     assert_eq!(plant, 0, "plant-sim exit code");
-    d.down_all_zero(8);
+    d.down_all_zero(9);
 
     // What the vehicle saw (the onboard recorder).
     let air = hexa_log::read_log(&d.log("air.mcap")).expect("air log");

@@ -139,6 +139,8 @@ impl Deployment {
             ("HEXA_IMAGE".into(), IMAGE.into()),
             ("HEXA_LOG_DIR".into(), logs.display().to_string()),
             ("HEXA_CERTS".into(), dir.join("certs").display().to_string()),
+            // The live view on a free port of the host's loopback (tests run side by side).
+            ("HEXA_VIEWER_PUBLISH".into(), "127.0.0.1:".into()),
         ];
         Self {
             project,
@@ -181,6 +183,17 @@ impl Deployment {
     /// `up -d`: starts every container.
     pub fn up(&self) {
         self.compose(&["up", "-d", "--no-build"]);
+    }
+
+    /// Where the host publishes `service`'s container port `port` (`HOST:PORT`).
+    pub fn published(&self, service: &str, port: u16) -> String {
+        let addr = stdout(&self.compose(&["port", service, &port.to_string()]));
+        assert!(
+            addr.contains(':'),
+            "{}: {service}:{port} is not published ({addr:?})",
+            self.project
+        );
+        addr.trim().to_string()
     }
 
     /// The container id of a service.

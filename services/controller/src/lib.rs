@@ -104,7 +104,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     // Stamp of the state the last command answered.
     let mut last_command_s: Option<f64> = None;
     let mut last_state_s = 0.0;
-    let (mut seq, mut tel_seq) = (0u64, 0u64);
+    let (mut seq, mut tel_seq, mut plan_seq) = (0u64, 0u64, 0u64);
     let mut health = HealthState::Starting;
     println!(
         "ready: controller ({} backend), clock {:?}",
@@ -243,12 +243,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     degraded,
                 };
                 telemetry.publish(&convert::telemetry(&r.telemetry, &meta))?;
+                // Plans count on their own: a refused tick has telemetry but no plan.
+                let plan_meta = TickMeta {
+                    seq: plan_seq,
+                    ..meta
+                };
                 if let Some(plan) = controller
                     .nmpc()
                     .plan()
-                    .and_then(|p| convert::plan(p, &meta, sample_time_s, radius_m))
+                    .and_then(|p| convert::plan(p, &plan_meta, sample_time_s, radius_m))
                 {
                     plans.publish(&plan)?;
+                    plan_seq += 1;
                 }
                 tel_seq += 1;
                 health = if degraded {

@@ -56,6 +56,7 @@ pub fn write(path: &Path, scenario: &Scenario, result: &SimResult) -> anyhow::Re
         };
     let mut estimates = Vec::new();
     let mut obstacles = Vec::new();
+    let mut plan_seq = 0u64;
     for (k, tick) in result.ticks.iter().enumerate() {
         while let Some(s) = samples.next_if(|s| s.t_s <= tick.t_s) {
             record_true(&mut rec, &mut view, s)?;
@@ -107,13 +108,18 @@ pub fn write(path: &Path, scenario: &Scenario, result: &SimResult) -> anyhow::Re
             ..telemetry
         };
         rec.record(&telemetry_t, &telemetry, ns)?;
+        let plan_meta = convert::TickMeta {
+            seq: plan_seq,
+            ..meta
+        };
         if let Some(mut plan) = tick
             .plan
             .as_ref()
-            .and_then(|p| convert::plan(p, &meta, sample_time_s, radius_m))
+            .and_then(|p| convert::plan(p, &plan_meta, sample_time_s, radius_m))
         {
             plan.wall_ns = ns;
             view.record(&mut rec, &plan_t, &plan, ns)?;
+            plan_seq += 1;
         }
     }
     for s in samples {

@@ -8,7 +8,9 @@
 //! one is given.
 //!
 //! Contract: the viewer never holds anything up. It is a bus reader like the logger (its
-//! subscriptions are bounded; a backlog is the viewer's loss, never the publisher's wait); a
+//! subscriptions are bounded; a backlog is the viewer's loss, never the publisher's wait); it
+//! works in the control loop's idle time (woken by each command, it waits `--defer-ms` and
+//! then forwards everything that came, so it does not compete with the solve for the CPU); a
 //! message is encoded only when a client subscribes to its channel; and each client has a
 //! bounded queue (`--backlog` messages) whose oldest messages are dropped when the client
 //! reads too slowly. It binds to localhost unless told otherwise.
@@ -38,6 +40,10 @@ pub struct Args {
     /// Messages queued per client before its oldest are dropped.
     #[arg(long, default_value_t = 256)]
     pub backlog: usize,
+    /// After each command, wait this long before forwarding what came \[ms\]: the viewer then
+    /// works while the control loop is idle, not beside the solve and the command's delivery.
+    #[arg(long, default_value_t = 3.0)]
+    pub defer_ms: f64,
     /// The bus: configuration file and transport flags.
     #[command(flatten)]
     pub bus: BusArgs,
@@ -66,14 +72,16 @@ struct Tap<T: Message> {
     sub: Subscriber<T>,
     channel: Arc<RawChannel>,
     topic: TopicName,
+    /// A message waited for and not yet forwarded.
+    pending: Option<T>,
 }
 
 /// A tap of any topic.
 trait Forwarding {
     /// The topic.
     fn topic(&self) -> TopicName;
-    /// Waits up to `timeout` for a message and forwards it; true when one came.
-    fn forward_next(&mut self, view: &mut View, timeout: Duration) -> anyhow::Result<bool>;
+    /// Waits up to `timeout` for a message and keeps it for the next drain; true when one came.
+    fn wait(&mut self, timeout: Duration) -> anyhow::Result<bool>;
     /// Forwards everything waiting; returns how many.
     fn drain(&mut self, view: &mut View) -> anyhow::Result<usize>;
     /// The subscription's counters.
@@ -99,16 +107,19 @@ impl<T: Message> Forwarding for Tap<T> {
         self.topic
     }
 
-    fn forward_next(&mut self, view: &mut View, timeout: Duration) -> anyhow::Result<bool> {
-        let Some(m) = self.sub.recv_timeout(timeout)? else {
-            return Ok(false);
-        };
-        self.forward(view, &m);
-        Ok(true)
+    fn wait(&mut self, timeout: Duration) -> anyhow::Result<bool> {
+        if self.pending.is_none() {
+            self.pending = self.sub.recv_timeout(timeout)?;
+        }
+        Ok(self.pending.is_some())
     }
 
     fn drain(&mut self, view: &mut View) -> anyhow::Result<usize> {
         let mut n = 0;
+        if let Some(m) = self.pending.take() {
+            self.forward(view, &m);
+            n += 1;
+        }
         while let Some(m) = self.sub.try_recv()? {
             self.forward(view, &m);
             n += 1;
@@ -170,12 +181,17 @@ impl TopicVisitor for OpenTap<'_> {
             sub: self.bus.subscriber(topic)?,
             channel,
             topic: name,
+            pending: None,
         }))
     }
 }
 
-/// The topic whose arrivals pace the loop (as the logger's).
-const PACING: TopicName = TopicName::TrueState;
+/// The topic whose arrivals pace the loop: a command ends a control tick's critical path (state
+/// → solve → command), so the viewer's work starts when the loop has nothing to do.
+const PACING: TopicName = TopicName::Command;
+
+/// The longest wait for a command (without one, the viewer still forwards at this rate).
+const PACING_TIMEOUT: Duration = Duration::from_millis(50);
 
 /// Runs until SIGINT/SIGTERM.
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -184,6 +200,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.backlog == 0 {
         anyhow::bail!("--backlog must be at least 1");
     }
+    if !(args.defer_ms.is_finite() && (0.0..=1000.0).contains(&args.defer_ms)) {
+        anyhow::bail!("--defer-ms must be in [0, 1000]");
+    }
+    let defer = Duration::from_secs_f64(args.defer_ms * 1e-3);
     let stop = StopFlag::install()?;
     let bus = Bus::open(
         &args.bus.bus_config()?,
@@ -242,8 +262,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     let mut last_s = 0.0;
     while !stop.is_set() {
+        let mut commanded = false;
         for tap in taps.iter_mut().filter(|t| t.topic() == PACING) {
-            tap.forward_next(&mut view, Duration::from_millis(10))?;
+            commanded |= tap.wait(PACING_TIMEOUT)?;
+        }
+        if commanded && !defer.is_zero() {
+            std::thread::sleep(defer);
         }
         for tap in &mut taps {
             tap.drain(&mut view)?;

@@ -76,6 +76,7 @@ pub fn outcome(o: TickOutcome) -> SolveOutcome {
 }
 
 /// Telemetry message fields from one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickMeta {
     /// State time \[s\].
     pub stamp_s: f64,
