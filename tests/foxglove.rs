@@ -53,6 +53,13 @@ fn check_view(found: &serde_json::Value, log: &Path, obstacles: usize) {
     for (topic, schema) in VIEW_CHANNELS {
         let c = &found["channels"][topic];
         assert_eq!(c["schema"], schema, "{topic}");
+        let (schema_encoding, message_encoding) = if schema.starts_with("foxglove.") {
+            ("protobuf", "protobuf")
+        } else {
+            ("jsonschema", "json")
+        };
+        assert_eq!(c["schema_encoding"], schema_encoding, "{topic}");
+        assert_eq!(c["message_encoding"], message_encoding, "{topic}");
         let n = c["count"].as_u64().expect("a count");
         assert!(n > 0, "{topic}: no messages");
         assert_eq!(c["decoded"], n, "{topic}: every message decodes");
@@ -129,7 +136,8 @@ fn a_sim_logs_view_decodes_with_foxglove_schemas() {
     check_view(&found, &log, 3);
 
     // The scene's clearance is the metrics' (distance to the obstacle's surface minus r_safe),
-    // sampled at the poses drawn: never below the run's minimum, close to it.
+    // sampled at the poses drawn: not below the run's minimum (but for the obstacles' motion
+    // within a tick, which the view extrapolates at constant velocity), close to it.
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("metrics")).expect("JSON");
     let true_min = metrics["min_clearance_m"].as_f64().expect("a clearance")
@@ -138,7 +146,7 @@ fn a_sim_logs_view_decodes_with_foxglove_schemas() {
         .as_f64()
         .expect("view clearances");
     assert!(
-        view_min >= true_min - 1e-9 && view_min - true_min < 0.02,
+        view_min >= true_min - 1e-3 && view_min - true_min < 0.02,
         "view {view_min} against the run's {true_min}"
     );
     assert_eq!(metrics["safety_violations"], 0);
@@ -158,13 +166,6 @@ fn a_sim_logs_view_decodes_with_foxglove_schemas() {
         missing.is_empty(),
         "the layout names channels the log lacks: {missing:?}"
     );
-}
-
-/// The `ws://` URL in `hexa run`'s stderr line for the viewer.
-fn viewer_url(line: &str) -> Option<String> {
-    line.split_whitespace()
-        .find(|w| w.starts_with("ws://"))
-        .map(str::to_string)
 }
 
 #[test]
@@ -201,8 +202,8 @@ fn the_live_view_serves_the_flight_and_a_stalled_client_holds_nothing_up() {
             .lines()
             .map_while(Result::ok)
         {
-            if let Some(url) = viewer_url(&line) {
-                let _ = url_tx.send(url);
+            if let Some(url) = hexa::live_client::url_in(&line) {
+                let _ = url_tx.send(url.to_string());
             }
             text.push_str(&line);
             text.push('\n');

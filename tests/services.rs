@@ -113,14 +113,16 @@ fn lockstep_run_across_processes_matches_sim_bit_for_bit() {
     }
     assert!(plant_rows_with_latency > 0, "{health}");
 
-    // The mcap tooling reads the file with the logger's counts.
+    // The mcap tooling reads the file with the logger's counts (hexa's channels are JSON; the
+    // Foxglove-native view's protobuf channels are decoded in tests/foxglove.rs).
     let script = r#"
 import sys, json, collections
 from mcap.reader import make_reader
 counts = collections.Counter()
 with open(sys.argv[1], "rb") as f:
     for schema, channel, message in make_reader(f).iter_messages():
-        json.loads(message.data)
+        if channel.message_encoding == "json":
+            json.loads(message.data)
         counts[channel.topic] += 1
 print(json.dumps(counts))
 "#;

@@ -99,7 +99,7 @@ fn fly(
             .lines()
             .map_while(Result::ok)
         {
-            if let Some(url) = line.split_whitespace().find(|w| w.starts_with("ws://")) {
+            if let Some(url) = crate::live_client::url_in(&line) {
                 let _ = url_tx.send(url.to_string());
             }
             text.push_str(&line);

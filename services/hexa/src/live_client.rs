@@ -7,15 +7,19 @@
 
 use anyhow::{Context, bail};
 use std::collections::BTreeMap;
-use std::net::TcpStream;
+use std::net::{TcpStream, ToSocketAddrs};
 use std::time::{Duration, Instant};
 use tungstenite::client::IntoClientRequest;
-use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
 /// The WebSocket subprotocols offered, preferred first: the name the SDK's server negotiates
 /// and the protocol's original name (older servers).
 pub const SUBPROTOCOLS: [&str; 2] = ["foxglove.sdk.v1", "foxglove.websocket.v1"];
+
+/// The `ws://` address in a line (the viewer's `ready` line, as `hexa run --live` echoes it).
+pub fn url_in(line: &str) -> Option<&str> {
+    line.split_whitespace().find(|w| w.starts_with("ws://"))
+}
 
 /// A channel the server advertised.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -43,7 +47,7 @@ pub struct LiveMessage {
 
 /// A connected client.
 pub struct LiveClient {
-    ws: WebSocket<MaybeTlsStream<TcpStream>>,
+    ws: WebSocket<TcpStream>,
     channels: BTreeMap<String, Advertised>,
     subscriptions: BTreeMap<u32, String>,
     next_subscription: u32,
@@ -51,16 +55,9 @@ pub struct LiveClient {
     pub server_name: String,
 }
 
-fn stream(ws: &WebSocket<MaybeTlsStream<TcpStream>>) -> anyhow::Result<&TcpStream> {
-    match ws.get_ref() {
-        MaybeTlsStream::Plain(s) => Ok(s),
-        _ => bail!("only plain ws:// connections are supported"),
-    }
-}
-
 impl LiveClient {
-    /// Connects to `url` (`ws://HOST:PORT`) and waits up to `timeout` for the server's
-    /// `serverInfo` and first `advertise`.
+    /// Connects to `url` (`ws://HOST:PORT`; no TLS) and waits up to `timeout` for the TCP
+    /// connection, the handshake, the server's `serverInfo` and its first `advertise`.
     pub fn connect(url: &str, timeout: Duration) -> anyhow::Result<Self> {
         let mut request = url
             .into_client_request()
@@ -68,8 +65,25 @@ impl LiveClient {
         request
             .headers_mut()
             .insert("Sec-WebSocket-Protocol", SUBPROTOCOLS.join(", ").parse()?);
-        let (ws, response) =
-            tungstenite::connect(request).with_context(|| format!("connecting to {url}"))?;
+        let uri = request.uri();
+        if uri.scheme_str() != Some("ws") {
+            bail!("{url}: only ws:// URLs are supported");
+        }
+        let host = uri.host().with_context(|| format!("{url}: no host"))?;
+        let addr = (
+            host.trim_start_matches('[').trim_end_matches(']'),
+            uri.port_u16().unwrap_or(80),
+        )
+            .to_socket_addrs()
+            .with_context(|| format!("{url}: cannot resolve {host}"))?
+            .next()
+            .with_context(|| format!("{url}: {host} has no address"))?;
+        let tcp = TcpStream::connect_timeout(&addr, timeout)
+            .with_context(|| format!("connecting to {url}"))?;
+        tcp.set_read_timeout(Some(timeout))?;
+        tcp.set_write_timeout(Some(timeout))?;
+        let (ws, response) = tungstenite::client(request, tcp)
+            .map_err(|e| anyhow::anyhow!("{url}: WebSocket handshake: {e}"))?;
         let agreed = response
             .headers()
             .get("Sec-WebSocket-Protocol")
@@ -102,12 +116,12 @@ impl LiveClient {
 
     /// Subscribes to `topics` (each must have been advertised).
     pub fn subscribe(&mut self, topics: &[&str]) -> anyhow::Result<()> {
+        if let Some(missing) = topics.iter().find(|t| !self.channels.contains_key(**t)) {
+            bail!("topic {missing} was not advertised");
+        }
         let mut subscriptions = Vec::new();
         for topic in topics {
-            let ch = self
-                .channels
-                .get(*topic)
-                .with_context(|| format!("topic {topic} was not advertised"))?;
+            let ch = &self.channels[*topic];
             let id = self.next_subscription;
             self.next_subscription += 1;
             self.subscriptions.insert(id, topic.to_string());
@@ -137,7 +151,9 @@ impl LiveClient {
     /// Reads one frame (waiting up to `timeout`): control messages update the client's view of
     /// the server; a message-data frame is returned.
     fn read(&mut self, timeout: Duration) -> anyhow::Result<Option<LiveMessage>> {
-        stream(&self.ws)?.set_read_timeout(Some(timeout.max(Duration::from_millis(1))))?;
+        self.ws
+            .get_ref()
+            .set_read_timeout(Some(timeout.max(Duration::from_millis(1))))?;
         let frame = match self.ws.read() {
             Ok(f) => f,
             Err(tungstenite::Error::Io(e))

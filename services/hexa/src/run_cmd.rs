@@ -268,7 +268,18 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
                 } else if !status.success() && s.may_restart() {
                     eprintln!("\nhexa run: {} exited ({status}); restarting", s.name);
                     s.restarts += 1;
-                    s.start()?;
+                    match s.start() {
+                        Ok(ready) if s.name == ServiceName::Viewer => {
+                            eprintln!("hexa run: {ready}");
+                        }
+                        Ok(_) => {}
+                        // Only an observer: the flight goes on without it.
+                        Err(e) if s.name == ServiceName::Viewer => {
+                            eprintln!("hexa run: the viewer did not come back: {e:#}");
+                            s.failed = true;
+                        }
+                        Err(e) => return Err(e),
+                    }
                 } else {
                     eprintln!("\nhexa run: {} exited ({status})", s.name);
                     s.failed = !status.success();

@@ -11,7 +11,8 @@
 //! subscriptions are bounded; a backlog is the viewer's loss, never the publisher's wait); it
 //! works in the control loop's idle time (woken by each command, it waits `--defer-ms` and
 //! then forwards everything that came, so it does not compete with the solve for the CPU); a
-//! message is encoded only when a client subscribes to its channel; and each client has a
+//! hexa topic is JSON-encoded only when a client subscribes to its channel (the 3-D view is
+//! built from every message, as it keeps the flown path); and each client has a
 //! bounded queue (`--backlog` messages) whose oldest messages are dropped when the client
 //! reads too slowly. It binds to localhost unless told otherwise.
 
@@ -255,8 +256,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .start_blocking()
         .with_context(|| format!("--listen {}: cannot serve there", args.listen))?;
     let mut heartbeat = Heartbeat::new(&bus, ServiceKind::Viewer)?;
+    let url_host = if host.contains(':') {
+        format!("[{host}]")
+    } else {
+        host.clone()
+    };
     println!(
-        "ready: viewer on ws://{host}:{} (vehicle {})",
+        "ready: viewer on ws://{url_host}:{} (vehicle {})",
         server.port(),
         bus.vehicle()
     );

@@ -184,8 +184,11 @@ pub fn command(
 }
 
 /// The plan message of an NMPC plan whose states are `sample_time_s` apart, stamped with the
-/// plan's start time (`meta` gives the sequence numbers): each state's position, every `stride`-th state when the horizon has more points than a message carries
-/// (`dt_s` is then `stride · sample_time_s`). `None` when a position is not finite.
+/// plan's start time (`meta` gives the sequence numbers): each state's position, or every
+/// `stride`-th state when the horizon has more points than a message carries (`dt_s` is then
+/// `stride · sample_time_s`, and the message ends up to `stride − 1` samples before the
+/// horizon does). `None` when a position, `sample_time_s` or `radius_m` is not finite or is
+/// negative.
 pub fn plan(
     plan: &hexa_nmpc::Plan,
     meta: &TickMeta,
@@ -227,6 +230,11 @@ mod tests {
         let stride = 201usize.div_ceil(PLAN_CAPACITY);
         assert!((m.dt_s - 0.1 * stride as f64).abs() < 1e-12);
         assert_eq!(m.as_slice()[1][0], stride as f64);
+        let last = m.as_slice().last().map_or(0.0, |p| p[0]);
+        assert!(
+            200.0 - last < stride as f64,
+            "ends within a stride of the horizon: {last}"
+        );
         assert_eq!(
             (m.stamp_s, m.seq, m.state_seq, m.radius_m),
             (12.5, 7, 9, 0.3)

@@ -1,7 +1,7 @@
 //! From hexa's messages to the view's channel messages.
 
 use crate::channels::{SceneChannel, SceneMessage};
-use crate::entities::{self, FLOWN_COLOUR, PLAN_COLOUR, REFERENCE_COLOUR, WORLD_FRAME};
+use crate::entities::{self, FLOWN_COLOUR, REFERENCE_COLOUR, WORLD_FRAME};
 use foxglove::Encode;
 use foxglove::messages::{
     FrameTransform, PoseInFrame, SceneEntity, SceneEntityDeletion, SceneUpdate,
@@ -85,6 +85,9 @@ pub struct SceneBuilder {
     obstacles_stamp_s: f64,
     drawn_obstacles: BTreeSet<u32>,
 }
+
+/// A stamp this far behind the newest pose is a new run (a restarted plant) \[s\].
+const RESTART_JUMP_S: f64 = 1.0;
 
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
@@ -196,13 +199,16 @@ impl SceneBuilder {
     /// The view's messages after a state (`true_state` or `state`).
     pub fn state(&mut self, m: &VehicleState) -> Vec<SceneMessage> {
         let is_truth = m.source() == Ok(StateSource::True);
-        self.has_truth |= is_truth;
         let t = m.stamp_s;
-        if (self.has_truth && !is_truth) || !t.is_finite() || !finite(&m.x[..4]) {
+        if !t.is_finite() || !finite(&m.x[..4]) {
+            return Vec::new();
+        }
+        self.has_truth |= is_truth;
+        if self.has_truth && !is_truth {
             return Vec::new();
         }
         if let Some(last) = self.last_pose_s {
-            if t < last {
+            if t < last - RESTART_JUMP_S {
                 // A new run (a restarted plant): start the paths again.
                 self.flown.clear();
                 self.last_flown_s = None;
@@ -210,6 +216,7 @@ impl SceneBuilder {
                 self.last_reference_s = None;
                 self.flown_spacing_s = self.settings.path_spacing_s;
             } else if t - last < self.settings.pose_interval_s - 1e-9 {
+                // Too soon, or a little out of order: the next pose redraws.
                 return Vec::new();
             }
         }
@@ -220,11 +227,7 @@ impl SceneBuilder {
 
         let mut out = Vec::with_capacity(4);
         let rotation = entities::yaw_rotation(yaw);
-        let translation = foxglove::messages::Vector3 {
-            x: p[0],
-            y: p[1],
-            z: p[2],
-        };
+        let translation = entities::vector(p);
         out.extend(encode(
             SceneChannel::Transform,
             ns,
@@ -242,10 +245,7 @@ impl SceneBuilder {
             &PoseInFrame {
                 timestamp: Some(entities::timestamp(ns)),
                 frame_id: WORLD_FRAME.to_string(),
-                pose: Some(foxglove::messages::Pose {
-                    position: Some(translation),
-                    orientation: Some(rotation),
-                }),
+                pose: Some(entities::pose(p, yaw)),
             },
         ));
         let mut update = SceneUpdate::default();
@@ -354,7 +354,9 @@ impl SceneBuilder {
             });
         }
         self.drawn_obstacles = now;
-        update.entities = self.obstacle_entities(ns, m.stamp_s);
+        // Drawn where they are at the newest pose (a set may come after later states).
+        let t = self.last_pose_s.map_or(m.stamp_s, |p| p.max(m.stamp_s));
+        update.entities = self.obstacle_entities(ns, t);
         scene(ns, &update).into_iter().collect()
     }
 
@@ -365,13 +367,7 @@ impl SceneBuilder {
         }
         let update = SceneUpdate {
             deletions: Vec::new(),
-            entities: vec![entities::path(
-                "plan",
-                m.wall_ns,
-                m.as_slice(),
-                PLAN_COLOUR,
-                0.05,
-            )],
+            entities: vec![entities::plan(m.wall_ns, m.as_slice())],
         };
         scene(m.wall_ns, &update).into_iter().collect()
     }

@@ -2,8 +2,8 @@
 //! primitives, and the colour scale of clearance.
 
 use foxglove::messages::{
-    ArrowPrimitive, Color, CubePrimitive, LinePrimitive, Point3, Pose, Quaternion, SceneEntity,
-    SpherePrimitive, TextPrimitive, Timestamp, Vector3, line_primitive,
+    ArrowPrimitive, Color, CubePrimitive, Duration, LinePrimitive, Point3, Pose, Quaternion,
+    SceneEntity, SpherePrimitive, TextPrimitive, Timestamp, Vector3, line_primitive,
 };
 
 /// The fixed frame every entity is drawn in.
@@ -11,6 +11,11 @@ pub const WORLD_FRAME: &str = "world";
 
 /// Clearance below which a safety sphere turns from green to amber \[m\].
 pub const CLOSE_CLEARANCE_M: f64 = 0.25;
+
+/// How long the entities refreshed with every pose, obstacle set or plan stay drawn without a
+/// refresh \[s\]: a stopped controller's plan, or an obstacle whose deletion a lossy viewer
+/// dropped, vanishes after it.
+pub const LIFETIME_S: i32 = 2;
 
 /// A Foxglove timestamp of `ns` nanoseconds since the epoch (saturating in 2106).
 pub fn timestamp(ns: u64) -> Timestamp {
@@ -32,7 +37,8 @@ pub fn yaw_rotation(yaw: f64) -> Quaternion {
     }
 }
 
-fn vector(p: [f64; 3]) -> Vector3 {
+/// A point as a Foxglove vector.
+pub fn vector(p: [f64; 3]) -> Vector3 {
     Vector3 {
         x: p[0],
         y: p[1],
@@ -40,7 +46,8 @@ fn vector(p: [f64; 3]) -> Vector3 {
     }
 }
 
-fn pose(p: [f64; 3], yaw: f64) -> Pose {
+/// The pose at `p` heading `yaw`.
+pub fn pose(p: [f64; 3], yaw: f64) -> Pose {
     Pose {
         position: Some(vector(p)),
         orientation: Some(yaw_rotation(yaw)),
@@ -79,11 +86,19 @@ fn entity(id: &str, ns: u64) -> SceneEntity {
     }
 }
 
+/// An entity that vanishes [`LIFETIME_S`] after `ns` unless refreshed.
+fn fleeting(id: &str, ns: u64) -> SceneEntity {
+    SceneEntity {
+        lifetime: Some(Duration::new(LIFETIME_S, 0)),
+        ..entity(id, ns)
+    }
+}
+
 /// The vehicle at `position` heading `yaw`: a flat body, an arrow along its heading and, when
 /// it has one, a sphere of its radius.
 pub fn vehicle(ns: u64, position: [f64; 3], yaw: f64, radius_m: f64) -> SceneEntity {
     let at = pose(position, yaw);
-    let mut e = entity("vehicle", ns);
+    let mut e = fleeting("vehicle", ns);
     e.cubes.push(CubePrimitive {
         pose: Some(at),
         size: Some(vector([0.5, 0.5, 0.12])),
@@ -108,7 +123,7 @@ pub fn vehicle(ns: u64, position: [f64; 3], yaw: f64, radius_m: f64) -> SceneEnt
     e
 }
 
-/// A polyline through `points`.
+/// A polyline through `points` (drawn until replaced).
 pub fn path(id: &str, ns: u64, points: &[[f64; 3]], colour: Color, thickness: f64) -> SceneEntity {
     let mut e = entity(id, ns);
     e.lines.push(LinePrimitive {
@@ -148,7 +163,7 @@ pub fn obstacle(
     clearance: Option<f64>,
 ) -> SceneEntity {
     let at = pose(centre, 0.0);
-    let mut e = entity(&obstacle_id(id), ns);
+    let mut e = fleeting(&obstacle_id(id), ns);
     let body = 2.0 * radius;
     e.spheres.push(SpherePrimitive {
         pose: Some(at),
@@ -181,6 +196,14 @@ pub fn obstacle(
         text: label,
     });
     e
+}
+
+/// The NMPC's plan through `points`, vanishing [`LIFETIME_S`] after `ns` unless replaced.
+pub fn plan(ns: u64, points: &[[f64; 3]]) -> SceneEntity {
+    SceneEntity {
+        lifetime: Some(Duration::new(LIFETIME_S, 0)),
+        ..path("plan", ns, points, PLAN_COLOUR, 0.05)
+    }
 }
 
 #[cfg(test)]

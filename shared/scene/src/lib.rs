@@ -12,13 +12,17 @@
 //!   plots.
 //!
 //! Contract: [`SceneBuilder`] turns each message into the channel messages it changes and
-//! nothing else (each entity is replaced by its id, so updates may come in any order); a
-//! message with a non-finite number changes nothing. Poses come from `true_state` once one has
-//! been seen (a simulation), from `state` otherwise (a real vehicle), at most every
-//! [`SceneSettings::pose_interval_s`]; the flown path and the reference are re-sent every
-//! [`SceneSettings::path_interval_s`] and [`SceneSettings::reference_interval_s`] so a viewer
-//! that joins late sees them. Times are the
-//! messages' `wall_ns` (a `hexa sim` log stamps simulated time there).
+//! nothing else (each entity is replaced by its id; obstacles are drawn where they are at the
+//! newest pose, so a set that comes after later states does not pull them back); a state with
+//! a non-finite stamp or pose changes nothing, and an obstacle set's invalid obstacles are
+//! left out (and so deleted from the view). The vehicle, the obstacles and the plan vanish
+//! 2 s after their last refresh (a stopped controller's plan, a deletion a lossy viewer
+//! dropped). Poses come from `true_state` once one has been seen (a simulation), from
+//! `state` otherwise (a real vehicle), at most every [`SceneSettings::pose_interval_s`]; the
+//! flown path and the reference are re-sent every [`SceneSettings::path_interval_s`] and
+//! [`SceneSettings::reference_interval_s`] so a viewer that joins late sees them. Those
+//! intervals count the messages' `stamp_s` (simulated time); the channel messages are stamped
+//! with the sources' `wall_ns` (a `hexa sim` log stamps simulated time there).
 
 #![warn(missing_docs)]
 
