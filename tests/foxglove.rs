@@ -303,3 +303,54 @@ fn the_live_view_serves_the_flight_and_a_stalled_client_holds_nothing_up() {
     let found = read_with_foxglove_schemas(&py, &log);
     check_view(&found, &log, 3);
 }
+
+/// `hexa bench-live` on a short paper-sim: both runs flown, a stalled and a reading client
+/// connected, both latencies and the change printed.
+#[test]
+fn bench_live_flies_both_runs_and_prints_both_latencies() {
+    let dir = hexa_tests::stack::tmp_dir("benchlive");
+    let models = repo().join("deploy/models");
+    let short = std::fs::read_to_string(hexa_tests::stack::paper_sim())
+        .expect("paper-sim")
+        .replace("duration_s = 100.0", "duration_s = 6.0")
+        .replace("metrics_from_s = 20.0", "metrics_from_s = 1.0")
+        .replace("\"../models/", &format!("\"{}/", models.display()));
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, short).expect("scenario");
+    let out = Command::new(hexa_tests::hexa_exe())
+        .args([
+            "bench-live",
+            "--rounds",
+            "1",
+            "--clients",
+            "2",
+            "--stalled",
+            "1",
+        ])
+        .arg("--scenario")
+        .arg(&scenario)
+        .output()
+        .expect("hexa bench-live");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("bench-live: client"),
+        "a client failed:\n{stderr}"
+    );
+    for want in [
+        "without viewer",
+        "with viewer",
+        "median p50: without the viewer",
+    ] {
+        assert!(stdout.contains(want), "{want:?} missing:\n{stdout}");
+    }
+    // The stalled client is first; the reading one received the flight's states.
+    let reading = stdout
+        .lines()
+        .find(|l| l.contains("client 2 received"))
+        .unwrap_or_else(|| panic!("no row for the reading client:\n{stdout}"));
+    assert!(!reading.contains("received 0 messages"), "{reading}");
+}
