@@ -317,7 +317,7 @@ fn bad_commands_never_reach_the_plant() {
         state_wall_ns: 0,
         u,
         mode,
-        reserved: 0,
+        source: 0,
     };
     let mut malformed = 0u64;
     for (_, bytes) in bad_payloads(&command(0, [0.5; 4], 0)) {

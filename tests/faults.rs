@@ -23,6 +23,24 @@ fn scenario() -> Scenario {
     Scenario::load(&paper_sim()).expect("scenario")
 }
 
+/// What the reference Python reader (`make_reader`, the default) reads from `log`.
+fn read_with_python_mcap(log: &std::path::Path) -> serde_json::Value {
+    let py = hexa_tests::python::PythonEnv::for_tests();
+    let script =
+        std::fs::read_to_string(hexa_tests::stack::root().join("tests/python/mcap_counts.py"))
+            .expect("the reader script");
+    let out = py
+        .run_script(&script, &[log.as_os_str()])
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "Python's mcap reader failed on {}:\n{}",
+        log.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the reader's JSON")
+}
+
 /// Starts the stack and its observer.
 fn start(tag: &str, opts: StackOptions) -> (Stack, Observer) {
     let mut stack = Stack::new(tag, opts);
@@ -488,7 +506,38 @@ fn logger_killed_nothing_else_notices_file_readable_to_last_flush_restart_writes
 
     // The killed logger's file: readable, every message in order up to its last flush.
     let first = hexa_log::read_log(stack.log_path()).expect("the killed logger's file reads");
-    assert!(!first.complete, "it has no footer");
+    assert!(!first.complete, "it has no summary");
+    // The reference reader's default entry point opens it and reads the same messages.
+    let python = read_with_python_mcap(stack.log_path());
+    assert_eq!(
+        python["summary"], false,
+        "no summary: the logger was killed"
+    );
+    for (channel, n) in &first.counts {
+        assert_eq!(
+            python["counts"][channel].as_u64(),
+            Some(*n),
+            "{channel}: Python's make_reader reads what ours reads"
+        );
+    }
+    // `hexa log recover` writes it out complete, every message kept.
+    let recovered = stack.log_path().with_file_name("recovered.mcap");
+    let out = std::process::Command::new(hexa_tests::hexa_exe())
+        .args(["log", "recover"])
+        .arg(stack.log_path())
+        .arg("--out")
+        .arg(&recovered)
+        .output()
+        .expect("hexa log recover runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let whole = hexa_log::read_log(&recovered).expect("the recovered file reads");
+    assert!(whole.complete, "the recovered file has its summary");
+    assert_eq!(whole.counts, first.counts, "recovery keeps every message");
+    assert_eq!(read_with_python_mcap(&recovered)["summary"], true);
     let last_logged = first.true_state.last().expect("true states logged").stamp_s;
     for (topic, seqs) in [
         (

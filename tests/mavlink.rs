@@ -45,7 +45,7 @@ fn known_command(seq: u64, state_seq: u64) -> VelocityCommand {
         state_wall_ns: 0,
         u: [1.0, 0.5, 0.25, 0.1],
         mode: CommandMode::Tracking.code(),
-        reserved: 0,
+        source: 0,
     }
 }
 

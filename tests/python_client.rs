@@ -359,7 +359,7 @@ fn golden() -> Vec<Value> {
         state_wall_ns: WALL,
         u: [0.5, -0.25, 0.125, 1.5],
         mode: CommandMode::Tracking.code(),
-        reserved: 0,
+        source: 0,
     };
     let hover = VelocityCommand {
         seq: 127,
@@ -578,7 +578,7 @@ fn invalid_payloads() -> Vec<(&'static str, Vec<u8>)> {
         state_wall_ns: 0,
         u: [0.0; 4],
         mode: 3,
-        reserved: 0,
+        source: 0,
     };
     let mut outcome = telemetry();
     outcome.outcome = 5;

@@ -173,13 +173,13 @@ impl Observer {
                     g.plan.push((m.stamp_s, m.count));
                 }
                 g.stats = STAT_TOPICS.map(|topic| match topic {
-                    TopicName::State => *state.stats(),
-                    TopicName::TrueState => *true_state.stats(),
-                    TopicName::Command => *command.stats(),
-                    TopicName::Obstacles => *obstacles.stats(),
-                    TopicName::Telemetry => *telemetry.stats(),
-                    TopicName::Health => *health.stats(),
-                    TopicName::Plan => *plan.stats(),
+                    TopicName::State => state.stats().clone(),
+                    TopicName::TrueState => true_state.stats().clone(),
+                    TopicName::Command => command.stats().clone(),
+                    TopicName::Obstacles => obstacles.stats().clone(),
+                    TopicName::Telemetry => telemetry.stats().clone(),
+                    TopicName::Health => health.stats().clone(),
+                    TopicName::Plan => plan.stats().clone(),
                 });
             }
             Ok(())

@@ -49,7 +49,7 @@ class Bus(unittest.TestCase):
         self.assertTrue(pub.wait_matching(10.0))
         for i in range(50):
             pub.put(VehicleState(stamp_s=0.1 * i, seq=i))
-        pub.put_bytes(b"\x06\x01")  # another version
+        pub.put_bytes(b"\x07\x01")  # another version
         pub.put_bytes(VehicleState(seq=50).encode()[:-1])  # truncated
         pub.put(VehicleState(seq=53))  # 50 (truncated), 51 and 52 missing
         got = [sub.recv(timeout=10.0) for _ in range(51)]

@@ -1,12 +1,18 @@
 //! The bridge service: forwards chosen topics between this host's iceoryx2 domain and Zenoh
 //! until SIGINT or SIGTERM, then reports its counters and exits 0 (non-zero if a route failed).
+//!
+//! Its counters are also in its heartbeat (`health`, service `bridge`, on this host's
+//! iceoryx2 domain, and over Zenoh where `health` is forwarded) once per second, so a log has
+//! them even after a SIGKILL: received (forwarded + refused), malformed, published
+//! (forwarded) and refused (commands beyond the envelope, with `--scenario`).
 
 #![warn(missing_docs)]
 
 use anyhow::Context;
 use clap::Parser;
-use hexa_bus::{Bridge, BridgeConfig, TransportArgs, topics::TopicName};
-use hexa_service::StopFlag;
+use hexa_bus::{Bridge, BridgeConfig, LinkStats, TransportArgs, TransportKind, topics::TopicName};
+use hexa_msgs::{HealthState, ServiceKind};
+use hexa_service::{Heartbeat, StopFlag};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
@@ -32,6 +38,10 @@ pub struct Args {
     /// Wait until this node's liveliness token is seen before printing "ready".
     #[arg(long, value_name = "NODE")]
     pub wait_peer: Option<String>,
+    /// The scenario the vehicle flies: commands from Zenoh beyond twice its input bounds (or
+    /// non-finite) are refused and counted instead of forwarded.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
     /// Transport settings (the bridge always uses both: --domain for iceoryx2, the zenoh flags for Zenoh).
     #[command(flatten)]
     pub transport: TransportArgs,
@@ -48,6 +58,10 @@ pub fn config(args: &Args) -> anyhow::Result<BridgeConfig> {
         None => BridgeConfig::default(),
     };
     cfg.bus = args.transport.apply(std::mem::take(&mut cfg.bus))?;
+    if let Some(path) = &args.scenario {
+        let scenario = hexa_scenario::Scenario::load(path)?;
+        cfg.command_input_max = Some(scenario.spec.controller.nmpc.input_max);
+    }
     cfg.to_zenoh.extend(args.to_zenoh.iter().cloned());
     cfg.from_zenoh.extend(args.from_zenoh.iter().cloned());
     if cfg.to_zenoh.is_empty() && cfg.from_zenoh.is_empty() {
@@ -84,15 +98,30 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         names(&cfg.to_zenoh),
         names(&cfg.from_zenoh)
     );
+    // The heartbeat goes out on this host's shared memory, from a node of its own.
+    let local = hexa_bus::BusConfig {
+        transport: TransportKind::Iceoryx2,
+        ..cfg.bus.clone()
+    };
+    let health_bus = hexa_bus::Bus::open(&local, &format!("{}-health", args.node))?;
+    let mut heartbeat = Heartbeat::new(&health_bus, ServiceKind::Bridge)?;
     while !stop.is_set() && bridge.is_healthy() {
+        beat(&mut heartbeat, &bridge, HealthState::Ok)?;
         std::thread::sleep(Duration::from_millis(50));
     }
     let healthy = bridge.is_healthy();
+    let end = if healthy {
+        HealthState::Stopping
+    } else {
+        HealthState::Degraded
+    };
+    beat(&mut heartbeat, &bridge, end)?;
     for (route, c) in bridge.counters() {
         eprintln!(
-            "hexa-bridge: {route}: forwarded {} malformed {} echoes dropped {}",
+            "hexa-bridge: {route}: forwarded {} malformed {} refused {} echoes dropped {}",
             c.forwarded.load(Ordering::Relaxed),
             c.malformed.load(Ordering::Relaxed),
+            c.refused.load(Ordering::Relaxed),
             c.echoes_dropped.load(Ordering::Relaxed)
         );
     }
@@ -102,6 +131,27 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::FAILURE
     })
+}
+
+/// The bridge's heartbeat: every route's counters, stamped with the newest message forwarded.
+fn beat(heartbeat: &mut Heartbeat, bridge: &Bridge, state: HealthState) -> anyhow::Result<()> {
+    let load = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+    let counters = bridge.counters();
+    let links: Vec<LinkStats> = counters
+        .iter()
+        .map(|(_, c)| {
+            LinkStats::from_counts(load(&c.forwarded) + load(&c.refused), load(&c.malformed))
+        })
+        .collect();
+    let links: Vec<&LinkStats> = links.iter().collect();
+    let forwarded = counters.iter().map(|(_, c)| load(&c.forwarded)).sum();
+    let refused = counters.iter().map(|(_, c)| load(&c.refused)).sum();
+    let stamp = counters
+        .iter()
+        .map(|(_, c)| c.last_stamp_s())
+        .fold(0.0, f64::max);
+    heartbeat.beat_with(stamp, state, &links, forwarded, |h| h.refused = refused)?;
+    Ok(())
 }
 
 fn names(topics: &[TopicName]) -> String {
@@ -141,6 +191,7 @@ mod tests {
                 from_zenoh: Vec::new(),
                 node: "bridge".into(),
                 wait_peer: None,
+                scenario: None,
                 transport: TransportArgs::default(),
             };
             let cfg = config(&args).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));

@@ -106,8 +106,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut last_state_s = 0.0;
     let (mut seq, mut tel_seq, mut plan_seq) = (0u64, 0u64, 0u64);
     let mut health = HealthState::Starting;
+    let source = hexa_msgs::new_source_id();
     println!(
-        "ready: controller ({} backend), clock {:?}",
+        "ready: controller ({} backend), clock {:?}, command source {source:#010x}",
         controller.nmpc().backend_name(),
         args.common.clock
     );
@@ -224,6 +225,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     t,
                     state.seq,
                     state.wall_ns,
+                    source,
                 );
                 if !cmd.is_finite() {
                     // Never hand the plant a NaN: its watchdog hovers instead.

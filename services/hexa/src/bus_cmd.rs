@@ -67,6 +67,10 @@ pub struct BurstArgs {
     /// First sequence number.
     #[arg(long, default_value_t = 0)]
     pub start_seq: u64,
+    /// Command source id of published commands (default: one drawn for this process, as a
+    /// controller does).
+    #[arg(long)]
+    pub source: Option<u32>,
     /// Value of x\[0\] in published states (tells publishers apart).
     #[arg(long, default_value_t = 0.0)]
     pub marker: f64,
@@ -199,6 +203,7 @@ fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
     }
     let bus = open(&a.transport, &format!("burst-{}", std::process::id()))?;
     let period = Duration::from_secs_f64(1.0 / a.rate);
+    let source = a.source.unwrap_or_else(hexa_msgs::new_source_id);
     let obstacles: Vec<Obstacle> = (0..a.obstacles)
         .map(|i| Obstacle {
             id: i as u32,
@@ -252,7 +257,7 @@ fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
                 state_wall_ns: 0,
                 u: [a.marker, 0.0, 0.0, 0.0],
                 mode: hexa_msgs::CommandMode::Tracking.code(),
-                reserved: 0,
+                source,
             })?,
         }
     }

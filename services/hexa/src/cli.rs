@@ -27,6 +27,9 @@ pub enum Command {
     Compare(crate::report_cmd::CompareArgs),
     /// Write a log as CSV, one file per topic, with documented columns.
     Export(crate::report_cmd::ExportArgs),
+    /// Look into a log (complete or truncated, what it holds) and repair a damaged one.
+    #[command(subcommand)]
+    Log(crate::log_cmd::LogCommand),
     /// Solve one optimal-control problem (JSON) to convergence and print plan, cost and status.
     Solve(crate::solve_cmd::SolveArgs),
     /// Write scenario files (random ones for benchmarks and tests).
@@ -82,6 +85,7 @@ impl Command {
                 | Command::Report(_)
                 | Command::Compare(_)
                 | Command::Export(_)
+                | Command::Log(_)
                 | Command::Sysid(_)
         )
     }
@@ -115,6 +119,7 @@ pub fn main() -> ExitCode {
         Command::Report(args) => crate::report_cmd::report(&args),
         Command::Compare(args) => crate::report_cmd::compare(&args),
         Command::Export(args) => crate::report_cmd::export(&args),
+        Command::Log(cmd) => crate::log_cmd::run(&cmd),
         Command::Bus(cmd) => crate::bus_cmd::run(&cmd),
         Command::Bridge(args) => hexa_bridge::run(&args),
         Command::PlantSim(args) => hexa_plant_sim::run(&args).map(|()| ExitCode::SUCCESS),

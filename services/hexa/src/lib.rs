@@ -25,6 +25,7 @@ pub mod cli;
 pub mod cpu_latency;
 pub mod launch;
 pub mod live_client;
+pub mod log_cmd;
 pub mod pause_probe;
 pub mod procs;
 pub mod reference;

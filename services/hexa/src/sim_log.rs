@@ -17,6 +17,9 @@ use hexa_sim::SimResult;
 use std::path::Path;
 use std::time::Duration;
 
+/// The command source id of a lockstep simulation's log (one commander, always the same).
+const SIM_COMMAND_SOURCE: u32 = 1;
+
 fn sim_ns(t_s: f64) -> u64 {
     (t_s * 1e9).round().max(0.0) as u64
 }
@@ -85,6 +88,7 @@ pub fn write(path: &Path, scenario: &Scenario, result: &SimResult) -> anyhow::Re
             tick.t_s,
             seq,
             ns,
+            SIM_COMMAND_SOURCE,
         );
         let command = hexa_msgs::VelocityCommand {
             wall_ns: ns,

@@ -8,6 +8,12 @@
 //! in its health message; tracking resumes as soon as fresh commands return. A non-finite
 //! command is counted and ignored: NaN never reaches the integrator.
 //!
+//! **Envelope and source** (`hexa_service::CommandGate`): commands are bounded to the
+//! scenario's input limits and rate limits (absurd values refused), and one source commands at
+//! a time — a second one is refused, counted as foreign and makes the health `degraded` while
+//! it lasts; the source in control loses it only by falling silent for the command timeout.
+//! The counts (refused, clamped, foreign, sources) are in every heartbeat.
+//!
 //! **Control-loop latency**: each command carries the wall stamp of the state it answers; the
 //! plant measures the time to its arrival (solve and both transports included), prints the
 //! figures at the end and publishes them in every heartbeat, so the log and `hexa run`'s
@@ -35,8 +41,10 @@ pub use mavlink_vehicle::MavlinkArgs;
 
 use hexa_bus::{Bus, topics};
 use hexa_model::Input;
-use hexa_msgs::{HealthState, ServiceKind, StateSource, VehicleState, VelocityCommand};
-use hexa_service::{Clock, Heartbeat, ServiceArgs, StopFlag, defaults};
+use hexa_msgs::{Health, HealthState, ServiceKind, StateSource, VehicleState, VelocityCommand};
+use hexa_service::{
+    Clock, CommandEnvelope, CommandGate, Heartbeat, ServiceArgs, StopFlag, Verdict, defaults,
+};
 use hexa_sim::{PlantRunner, TrueSample};
 use loop_latency::LoopLatency;
 use pacer::Pacer;
@@ -73,33 +81,56 @@ struct Watchdog {
     timeout_s: f64,
     last_valid_s: f64,
     command: Input,
-    rejected: u64,
+    gate: CommandGate,
     /// Control-loop latency: state publication → command received.
     latency: LoopLatency,
 }
 
 impl Watchdog {
-    fn new(timeout_s: f64) -> Self {
+    fn new(timeout_s: f64, envelope: CommandEnvelope) -> Self {
         Self {
             timeout_s,
             last_valid_s: 0.0,
             command: Input::zeros(),
-            rejected: 0,
+            gate: CommandGate::new(envelope, timeout_s),
             latency: LoopLatency::new(),
         }
     }
 
-    /// Takes a command if it is valid.
-    fn offer(&mut self, c: &VelocityCommand, now_s: f64) {
-        if c.is_finite() && c.mode().is_ok() {
-            if c.state_wall_ns > 0 {
-                let now = hexa_msgs::wall_ns();
-                self.latency.record(now.saturating_sub(c.state_wall_ns));
+    /// Takes a command if the gate lets it through (bounded); true when it did.
+    fn offer(&mut self, c: &VelocityCommand, now_s: f64) -> bool {
+        if now_s - self.last_valid_s > self.timeout_s + 1e-9 {
+            // The plant has been applying zero: limit the next step from there.
+            self.gate.hovering();
+        }
+        match self.gate.offer(c, now_s) {
+            Verdict::Accepted {
+                u, took_control, ..
+            } => {
+                if took_control {
+                    eprintln!(
+                        "plant-sim: t = {now_s:.2} s: command source {:#010x} in control",
+                        c.source
+                    );
+                }
+                if c.state_wall_ns > 0 {
+                    let now = hexa_msgs::wall_ns();
+                    self.latency.record(now.saturating_sub(c.state_wall_ns));
+                }
+                self.command = Input::from(u);
+                self.last_valid_s = now_s;
+                true
             }
-            self.command = Input::from(c.u);
-            self.last_valid_s = now_s;
-        } else {
-            self.rejected += 1;
+            Verdict::Refused(why) => {
+                let c = self.gate.counts();
+                if (c.refused + c.foreign).is_power_of_two() {
+                    eprintln!(
+                        "plant-sim: t = {now_s:.2} s: command refused ({why}); {} refused, {} foreign so far",
+                        c.refused, c.foreign
+                    );
+                }
+                false
+            }
         }
     }
 
@@ -111,14 +142,36 @@ impl Watchdog {
             (self.command, false)
         }
     }
+
+    /// The health the watchdog's decision implies: failsafe, degraded while a second source
+    /// is commanding, else ok.
+    fn health_state(&self, failsafe: bool, now_s: f64) -> HealthState {
+        if failsafe {
+            HealthState::Failsafe
+        } else if self.gate.contested(now_s) {
+            HealthState::Degraded
+        } else {
+            HealthState::Ok
+        }
+    }
+
+    /// The service's own figures in a heartbeat: latency and the gate's counts.
+    fn fill(&self, h: &mut Health) {
+        self.latency.fill(h);
+        let c = self.gate.counts();
+        h.command_sources = c.sources;
+        h.refused = c.refused;
+        h.clamped = c.clamped;
+        h.foreign = c.foreign;
+    }
 }
 
-/// The health the watchdog's decision implies.
-fn health_state(failsafe: bool) -> HealthState {
-    if failsafe {
-        HealthState::Failsafe
-    } else {
-        HealthState::Ok
+/// The plant's command envelope: the scenario's input and rate limits (those the NMPC obeys).
+pub fn envelope(scenario: &hexa_scenario::Scenario) -> CommandEnvelope {
+    let nmpc = &scenario.spec.controller.nmpc;
+    CommandEnvelope {
+        input_max: nmpc.input_max,
+        rate_max: nmpc.input_rate_max,
     }
 }
 
@@ -144,7 +197,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let h = scenario.spec.run.plant_substep_s;
     let substeps = plant.substeps_per_period();
     let ticks = scenario.ticks();
-    let mut watchdog = Watchdog::new(args.command_timeout_s);
+    let mut watchdog = Watchdog::new(args.command_timeout_s, envelope(&scenario));
     let mut true_seq = 0u64;
     let mut publish_true = |s: TrueSample, p: &mut hexa_bus::Publisher<VehicleState>| {
         let m = VehicleState::new(s.t_s, true_seq, s.x.into(), StateSource::True);
@@ -170,10 +223,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 loop {
                     let left = deadline.saturating_duration_since(Instant::now());
                     match commands.recv_timeout(left.min(Duration::from_millis(200)))? {
-                        Some(c) if c.state_seq == k as u64 => {
-                            watchdog.offer(&c, t);
-                            break;
-                        }
+                        // The answer to this state from the source in control (another
+                        // source's is refused and the wait goes on).
+                        Some(c) if c.state_seq == k as u64 && watchdog.offer(&c, t) => break,
                         Some(_) => {} // an answer to an older state
                         None if Instant::now() >= deadline || stop.is_set() => break,
                         None => {}
@@ -189,10 +241,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 err?;
                 heartbeat.beat_with(
                     t,
-                    health_state(failsafe),
+                    watchdog.health_state(failsafe, t),
                     &[commands.stats()],
                     state_pub.published(),
-                    |h| watchdog.latency.fill(h),
+                    |h| watchdog.fill(h),
                 )?;
             }
             Clock::Realtime => {
@@ -237,10 +289,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     err?;
                     heartbeat.beat_with(
                         end_s,
-                        health_state(failsafe),
+                        watchdog.health_state(failsafe, end_s),
                         &[commands.stats()],
                         state_pub.published(),
-                        |h| watchdog.latency.fill(h),
+                        |h| watchdog.fill(h),
                     )?;
                 }
             }
@@ -253,13 +305,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         HealthState::Stopping,
         &[commands.stats()],
         state_pub.published(),
-        |h| watchdog.latency.fill(h),
+        |h| watchdog.fill(h),
     )?;
+    let gate = watchdog.gate.counts();
     eprintln!(
-        "plant-sim: done at t = {:.2} s; commands received {}, rejected {}, gaps {}",
+        "plant-sim: done at t = {:.2} s; commands received {}, refused {}, clamped {}, foreign {} ({} sources), gaps {}",
         last.t_s,
         commands.stats().received,
-        watchdog.rejected,
+        gate.refused,
+        gate.clamped,
+        gate.foreign,
+        gate.sources,
         commands.stats().gaps
     );
     if pacer.slips > 0 {

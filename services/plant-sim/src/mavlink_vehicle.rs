@@ -311,11 +311,10 @@ fn message(
 fn link_stats(rx: &hexa_mavlink::FrameChannel, ap: &Autopilot) -> hexa_bus::LinkStats {
     let scan = rx.counts();
     let c = ap.counts();
-    hexa_bus::LinkStats {
-        received: scan.frames,
-        malformed: scan.rejected() + c.setpoints_refused + c.other_target,
-        ..Default::default()
-    }
+    hexa_bus::LinkStats::from_counts(
+        scan.frames,
+        scan.rejected() + c.setpoints_refused + c.other_target,
+    )
 }
 
 /// Flies the plant as a MAVLink vehicle until the scenario's end (or SIGINT/SIGTERM).

@@ -315,13 +315,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             (Some(_), false) => HealthState::Degraded,
             (Some(_), true) => HealthState::Ok,
         };
-        let counts = *stream_counts.lock().unwrap_or_else(|e| e.into_inner());
+        let counts = stream_counts
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
         let scan = rx.counts();
-        let link = LinkStats {
-            received: scan.frames,
-            malformed: scan.rejected() + other_system,
-            ..Default::default()
-        };
+        let link = LinkStats::from_counts(scan.frames, scan.rejected() + other_system);
         let mode = match (st.target, st.mode) {
             (Some(_), Some(m)) => hexa_msgs::VehicleMode::from(m),
             _ => hexa_msgs::VehicleMode::Unknown,
@@ -339,7 +338,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     stop.set();
     let streamed = streamer.join();
-    let counts = *stream_counts.lock().unwrap_or_else(|e| e.into_inner());
+    let counts = stream_counts
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone();
     let scan = rx.counts();
     eprintln!(
         "vehicle-link: done; states published {}, setpoints sent {} ({} zero), commands received {} (refused {}); frames {} decoded, refused {} (bad CRC {}, MAVLink 1 {}, truncated {}, bad signature {}, unknown {}), from another system {}",

@@ -81,7 +81,7 @@ impl Policy {
 }
 
 /// What the streaming thread reports.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct StreamCounts {
     /// The command subscription's counters.
     pub commands: LinkStats,
@@ -162,8 +162,8 @@ pub fn stream(
             }
             last_sent = Instant::now();
         }
-        local.commands = *commands.stats();
-        *counts.lock().unwrap_or_else(|e| e.into_inner()) = local;
+        local.commands = commands.stats().clone();
+        *counts.lock().unwrap_or_else(|e| e.into_inner()) = local.clone();
     }
     Ok(())
 }
@@ -181,7 +181,7 @@ mod tests {
             state_wall_ns: 0,
             u,
             mode: mode.code(),
-            reserved: 0,
+            source: 0,
         }
     }
 

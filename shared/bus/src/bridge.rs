@@ -29,7 +29,7 @@ use std::time::Duration;
 /// ```
 /// A bridge always uses both transports: `bus.iceoryx2` is this host's domain, `bus.zenoh`
 /// the session to the other hosts, and `bus.transport` is not read.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeConfig {
     /// The vehicle and both transports' settings.
@@ -38,6 +38,10 @@ pub struct BridgeConfig {
     pub to_zenoh: Vec<TopicName>,
     /// Topics forwarded from Zenoh to iceoryx2.
     pub from_zenoh: Vec<TopicName>,
+    /// The vehicle's command bounds `|u_i| ≤ input_max_i` (the scenario's): commands from
+    /// Zenoh that are non-finite or beyond [`hexa_msgs::IMPLAUSIBLE_FACTOR`] × a bound are
+    /// refused and counted, never forwarded. Unset: commands are only decoded and checked.
+    pub command_input_max: Option<[f64; 4]>,
 }
 
 /// Counters of one direction of one topic.
@@ -49,6 +53,37 @@ pub struct RouteCounters {
     pub malformed: AtomicU64,
     /// Own messages seen again and not sent back.
     pub echoes_dropped: AtomicU64,
+    /// Well-formed messages refused for their values (commands beyond the envelope).
+    pub refused: AtomicU64,
+    /// The newest forwarded message's stamp (`f64` bits) \[s\].
+    pub last_stamp_bits: AtomicU64,
+}
+
+impl RouteCounters {
+    fn forwarded(&self, stamp_s: f64) {
+        self.forwarded.fetch_add(1, Ordering::Relaxed);
+        if stamp_s.is_finite()
+            && stamp_s > f64::from_bits(self.last_stamp_bits.load(Ordering::Relaxed))
+        {
+            self.last_stamp_bits
+                .store(stamp_s.to_bits(), Ordering::Relaxed);
+        }
+    }
+
+    /// The newest forwarded message's stamp \[s\] (0 before the first).
+    pub fn last_stamp_s(&self) -> f64 {
+        f64::from_bits(self.last_stamp_bits.load(Ordering::Relaxed))
+    }
+}
+
+/// True when `m` is a command the envelope refuses (see [`BridgeConfig::command_input_max`]).
+fn refused_command<T: Message>(m: &T, input_max: Option<&[f64; 4]>) -> bool {
+    let Some(max) = input_max else {
+        return false;
+    };
+    let any: &dyn std::any::Any = m;
+    any.downcast_ref::<hexa_msgs::VelocityCommand>()
+        .is_some_and(|c| !c.is_finite() || c.implausible_channel(max).is_some())
 }
 
 /// A running bridge; dropping it stops the routes.
@@ -85,6 +120,7 @@ impl Bridge {
                 stop: stop.clone(),
                 counters,
                 direction: Direction::FromZenoh(&mut own_ids),
+                command_input_max: config.command_input_max,
             })?;
             bridge.threads.push((topic.to_string(), handle));
         }
@@ -100,6 +136,7 @@ impl Bridge {
                 stop: stop.clone(),
                 counters,
                 direction: Direction::ToZenoh(own),
+                command_input_max: None,
             })?;
             bridge.threads.push((topic.to_string(), handle));
         }
@@ -184,6 +221,7 @@ struct Route<'a> {
     stop: Arc<AtomicBool>,
     counters: Arc<RouteCounters>,
     direction: Direction<'a>,
+    command_input_max: Option<[f64; 4]>,
 }
 
 impl TopicVisitor for Route<'_> {
@@ -196,6 +234,7 @@ impl TopicVisitor for Route<'_> {
             stop,
             counters,
             direction,
+            command_input_max,
         } = self;
         match direction {
             Direction::FromZenoh(own_ids) => {
@@ -206,8 +245,12 @@ impl TopicVisitor for Route<'_> {
                     while !stop.load(Ordering::Relaxed) {
                         match subscriber.recv_timeout::<T>(POLL)? {
                             Some(Received::Message(m)) => {
+                                if refused_command(&m, command_input_max.as_ref()) {
+                                    counters.refused.fetch_add(1, Ordering::Relaxed);
+                                    continue;
+                                }
                                 publisher.publish(&m)?;
-                                counters.forwarded.fetch_add(1, Ordering::Relaxed);
+                                counters.forwarded(m.stamp_s());
                             }
                             Some(Received::Malformed(_)) => {
                                 counters.malformed.fetch_add(1, Ordering::Relaxed);
@@ -233,7 +276,7 @@ impl TopicVisitor for Route<'_> {
                                 continue;
                             }
                             publisher.publish(&m)?;
-                            counters.forwarded.fetch_add(1, Ordering::Relaxed);
+                            counters.forwarded(m.stamp_s());
                         }
                     }
                     Ok(())

@@ -170,7 +170,7 @@ impl<T: Message> Subscriber<T> {
     }
 
     fn accept(&mut self, msg: T) -> T {
-        self.stats.on_message(msg.seq());
+        self.stats.on_message(msg.publisher(), msg.seq());
         self.latest = Some((msg, Instant::now()));
         msg
     }

@@ -116,7 +116,7 @@ mod tests {
             state_wall_ns: 0,
             u: [u0, 0.0, 0.0, 0.0],
             mode: CommandMode::Tracking.code(),
-            reserved: 0,
+            source: 0,
         }
     }
 

@@ -170,6 +170,7 @@ pub fn command(
     stamp_s: f64,
     state_seq: u64,
     state_wall_ns: u64,
+    source: u32,
 ) -> VelocityCommand {
     VelocityCommand {
         stamp_s,
@@ -179,7 +180,7 @@ pub fn command(
         state_wall_ns,
         u,
         mode: mode.code(),
-        reserved: 0,
+        source,
     }
 }
 

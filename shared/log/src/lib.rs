@@ -3,17 +3,23 @@
 //! JSON-encoded with a JSON schema, so Foxglove and the `mcap` CLI open it as it is.
 //!
 //! Contract: [`Recorder`] finishes a chunk and flushes it to the file at least every
-//! `flush_every` (one second by default), so a killed recorder loses at most that much;
-//! [`read_log`] reads every whole message of a file, including one whose writer was killed
-//! (no summary section), and reports whether the file was complete.
+//! `flush_every` (one second by default), so a killed recorder loses at most that much; after
+//! every flush the file is a valid MCAP file without a summary (any standard reader opens it,
+//! seeking or not) and [`Recorder::finish`] adds the summary. [`read_log`] reads every whole
+//! message of a file, including one whose writer was killed or that was cut, and reports
+//! whether it was complete (had its summary); [`recover`] rewrites such a file as a complete
+//! one.
 
 #![warn(missing_docs)]
 
+mod closed_file;
 mod read;
+mod recover;
 mod schema;
 mod write;
 
 pub use read::{Log, LogError, read_log, read_run_logs};
+pub use recover::{Recovery, recover};
 pub use schema::for_topic as json_schema;
 pub use write::{Channel, EncodedChannel, Recorder, RecorderError};
 

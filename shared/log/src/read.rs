@@ -50,7 +50,8 @@ pub struct Log {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// Messages that did not parse (should be 0).
     pub unreadable: u64,
-    /// False when the file ends without its summary (the writer was killed).
+    /// False when the file ends without its summary: the writer was killed (its file then
+    /// closes at the last flush, with no summary) or the file was cut.
     pub complete: bool,
 }
 
@@ -113,6 +114,11 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
         };
         log.unreadable += u64::from(!ok);
     }
+    // Flushed but never finished (the writer was killed): the file closes with a footer but
+    // has no summary.
+    if mcap::read::footer(&bytes).is_ok_and(|f| f.summary_start == 0) {
+        log.complete = false;
+    }
     log.metadata = read_metadata(&bytes);
     Ok(log)
 }
@@ -152,7 +158,7 @@ impl Log {
 }
 
 /// Every whole metadata record, in file order, up to the first unreadable record.
-fn read_metadata(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
+pub(crate) fn read_metadata(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
     let mut out = BTreeMap::new();
     let options = mcap::read::Options::IgnoreEndMagic.into();
     let Ok(reader) = mcap::read::LinearReader::new_with_options(bytes, options) else {

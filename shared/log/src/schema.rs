@@ -30,7 +30,7 @@ pub fn for_topic(topic: TopicName) -> (String, serde_json::Value) {
         }),
         TopicName::Command => serde_json::json!({
             "stamp_s": num(), "wall_ns": int(), "seq": int(), "state_seq": int(),
-            "state_wall_ns": int(), "u": array(4), "mode": int(), "reserved": int()
+            "state_wall_ns": int(), "u": array(4), "mode": int(), "source": int()
         }),
         TopicName::Obstacles => serde_json::json!({
             "stamp_s": num(), "wall_ns": int(), "seq": int(),
@@ -54,7 +54,7 @@ pub fn for_topic(topic: TopicName) -> (String, serde_json::Value) {
             "loop_latency_p99_ms": num(), "loop_latency_max_ms": num(),
             "loop_latency_mean_ms": num(), "service": int(),
             "state": int(), "pid": int(), "vehicle_mode": int(), "vehicle_armed": int(),
-            "reserved": int()
+            "command_sources": int(), "refused": int(), "clamped": int(), "foreign": int()
         }),
         TopicName::Plan => serde_json::json!({
             "stamp_s": num(), "wall_ns": int(), "seq": int(), "state_seq": int(),
@@ -94,7 +94,7 @@ mod tests {
                 state_wall_ns: 0,
                 u: [0.0; 4],
                 mode: CommandMode::Tracking.code(),
-                reserved: 0,
+                source: 0,
             }),
             TopicName::Obstacles => serde_json::to_value(ObstacleSet::empty(0.0, 0)),
             TopicName::Telemetry => serde_json::to_value(ControllerTelemetry {

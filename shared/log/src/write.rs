@@ -1,10 +1,10 @@
 //! Writing the log.
 
+use crate::closed_file::{ClosedFile, Finishing};
 use crate::schema;
 use hexa_msgs::{Message, Topic, VehicleId};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -72,9 +72,11 @@ pub struct EncodedChannel<'a> {
     pub message_encoding: &'a str,
 }
 
-/// An MCAP recorder.
+/// An MCAP recorder. Its file is a valid MCAP file (without a summary) after every flush, and
+/// gets its summary at [`Recorder::finish`].
 pub struct Recorder {
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<ClosedFile>,
+    finishing: Finishing,
     path: PathBuf,
     channels: HashMap<String, u16>,
     sequence: HashMap<u16, u32>,
@@ -91,18 +93,23 @@ impl Recorder {
             path: path.to_path_buf(),
             source,
         })?;
+        let finishing = Finishing::default();
         let writer = mcap::WriteOptions::new()
             .compression(None)
             .profile("")
             // Chunks are closed by the flush timer; this is only an upper bound.
             .chunk_size(Some(4 << 20))
-            .create(BufWriter::new(file))
+            // Chunks built in memory and written whole at a flush, never a half-written chunk
+            // on disk (see closed_file.rs).
+            .disable_seeking(true)
+            .create(ClosedFile::new(file, finishing.clone()))
             .map_err(|e| RecorderError::Write {
                 path: path.to_path_buf(),
                 message: e.to_string(),
             })?;
-        Ok(Self {
+        let mut recorder = Self {
             writer,
+            finishing,
             path: path.to_path_buf(),
             channels: HashMap::new(),
             sequence: HashMap::new(),
@@ -110,7 +117,10 @@ impl Recorder {
             last_flush: Instant::now(),
             flush_every,
             dirty: false,
-        })
+        };
+        // A valid (empty) MCAP file from the start.
+        recorder.flush()?;
+        Ok(recorder)
     }
 
     fn err(&self, e: mcap::McapError) -> RecorderError {
@@ -264,7 +274,21 @@ impl Recorder {
 
     /// Writes the summary and closes the file.
     pub fn finish(mut self) -> Result<BTreeMap<String, u64>, RecorderError> {
+        self.finishing.set();
         self.writer.finish().map_err(|e| self.err(e))?;
-        Ok(std::mem::take(&mut self.counts))
+        let Self {
+            writer,
+            path,
+            counts,
+            ..
+        } = self;
+        writer
+            .into_inner()
+            .close()
+            .map_err(|e| RecorderError::Write {
+                path,
+                message: e.to_string(),
+            })?;
+        Ok(counts)
     }
 }

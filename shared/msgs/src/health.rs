@@ -117,8 +117,18 @@ pub struct Health {
     /// 1 when the autopilot reports the vehicle armed, else 0.
     #[serde(default)]
     pub vehicle_armed: u32,
-    /// Reserved, zero.
-    pub reserved: u32,
+    /// Distinct command sources seen (the services that take commands; zero elsewhere).
+    #[serde(default)]
+    pub command_sources: u32,
+    /// Inputs refused for their values: non-finite, or a command beyond its envelope.
+    #[serde(default)]
+    pub refused: u64,
+    /// Commands bounded to the vehicle's envelope (input limits, rate limits) before use.
+    #[serde(default)]
+    pub clamped: u64,
+    /// Commands from a source other than the one in control, ignored.
+    #[serde(default)]
+    pub foreign: u64,
 }
 
 impl Health {
@@ -143,7 +153,10 @@ impl Health {
             pid,
             vehicle_mode: VehicleMode::None.code(),
             vehicle_armed: 0,
-            reserved: 0,
+            command_sources: 0,
+            refused: 0,
+            clamped: 0,
+            foreign: 0,
         }
     }
 

@@ -23,7 +23,7 @@ mod telemetry;
 pub mod topic;
 mod wire;
 
-pub use command::{CommandMode, VelocityCommand};
+pub use command::{CommandMode, IMPLAUSIBLE_FACTOR, VelocityCommand, new_source_id};
 pub use health::{Health, HealthState, ServiceKind, VehicleMode};
 pub use obstacles::{OBSTACLE_CAPACITY, Obstacle, ObstacleSet};
 pub use plan::{PLAN_CAPACITY, Plan, PlanTooLong};

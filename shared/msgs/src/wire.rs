@@ -11,7 +11,7 @@ use serde::de::DeserializeOwned;
 /// plant's control-loop latency. 3: the telemetry carries the margin, the sides tried and the
 /// dead time. 4: the health message carries the vehicle's mode and arming (vehicle link).
 /// 5: the plan message.
-pub const SCHEMA_VERSION: u16 = 5;
+pub const SCHEMA_VERSION: u16 = 6;
 
 /// What every message type provides.
 pub trait Message:
@@ -27,8 +27,11 @@ pub trait Message:
     const TAG: u8;
     /// Short name (topic listings, logs).
     const NAME: &'static str;
-    /// The sequence number.
+    /// The sequence number, consecutive per publisher.
     fn seq(&self) -> u64;
+    /// Which publisher it came from, where a topic can have several (0 otherwise): sequence
+    /// numbers are counted per publisher.
+    fn publisher(&self) -> u64;
     /// The simulated-time stamp \[s\].
     fn stamp_s(&self) -> f64;
     /// The publication wall-clock stamp \[ns\].
@@ -103,12 +106,17 @@ fn code<E>(r: Result<E, crate::UnknownCode>) -> Result<(), DecodeError> {
 }
 
 macro_rules! message {
-    ($t:ty, $tag:literal, $name:literal, |$m:ident| $check:expr) => {
+    ($t:ty, $tag:literal, $name:literal, |$m:ident| $check:expr, publisher $publisher:expr) => {
         impl Message for $t {
             const TAG: u8 = $tag;
             const NAME: &'static str = $name;
             fn seq(&self) -> u64 {
                 self.seq
+            }
+            #[allow(unused_variables)]
+            fn publisher(&self) -> u64 {
+                let $m = self;
+                $publisher
             }
             fn stamp_s(&self) -> f64 {
                 self.stamp_s
@@ -122,10 +130,13 @@ macro_rules! message {
             }
         }
     };
+    ($t:ty, $tag:literal, $name:literal, |$m:ident| $check:expr) => {
+        message!($t, $tag, $name, |$m| $check, publisher 0);
+    };
 }
 
 message!(VehicleState, 1, "state", |m| code(m.source()));
-message!(VelocityCommand, 2, "command", |m| code(m.mode()));
+message!(VelocityCommand, 2, "command", |m| code(m.mode()), publisher u64::from(m.source));
 message!(
     ObstacleSet,
     3,
@@ -138,17 +149,23 @@ message!(
 );
 message!(ControllerTelemetry, 4, "telemetry", |m| code(m.outcome())
     .and(code(crate::CommandMode::from_code(m.mode))));
-message!(Health, 5, "health", |m| code(m.service())
-    .and(code(m.state()))
-    .and(code(m.vehicle_mode()))
-    .and(if m.vehicle_armed <= 1 {
-        Ok(())
-    } else {
-        Err(DecodeError::Invalid(format!(
-            "health.vehicle_armed {}",
-            m.vehicle_armed
-        )))
-    }));
+message!(
+    Health,
+    5,
+    "health",
+    |m| code(m.service())
+        .and(code(m.state()))
+        .and(code(m.vehicle_mode()))
+        .and(if m.vehicle_armed <= 1 {
+            Ok(())
+        } else {
+            Err(DecodeError::Invalid(format!(
+                "health.vehicle_armed {}",
+                m.vehicle_armed
+            )))
+        }),
+    publisher(u64::from(m.service) << 32) | u64::from(m.pid)
+);
 message!(Plan, 6, "plan", |m| match m.problem() {
     None => Ok(()),
     Some(p) => Err(DecodeError::Invalid(p)),

@@ -38,7 +38,7 @@ fn every_message_round_trips() {
         state_wall_ns: 4,
         u: [0.1, -0.2, 0.3, 0.0],
         mode: CommandMode::Fallback.code(),
-        reserved: 0,
+        source: 0,
     };
     assert_eq!(decode::<VelocityCommand>(&encode(&c)), Ok(c));
     for n in [0, 1, 3, OBSTACLE_CAPACITY] {
@@ -65,7 +65,10 @@ fn every_message_round_trips() {
         pid: 42,
         vehicle_mode: hexa_msgs::VehicleMode::Offboard.code(),
         vehicle_armed: 1,
-        reserved: 0,
+        command_sources: 2,
+        refused: 9,
+        clamped: 10,
+        foreign: 11,
     };
     assert_eq!(decode::<Health>(&encode(&h)), Ok(h));
     // Codes outside their domain are refused.

@@ -133,6 +133,22 @@ const HEALTH_COLUMNS: &[(&str, &str)] = &[
     ("gaps", "messages missing by sequence gaps"),
     ("published", "messages published"),
     (
+        "command_sources",
+        "distinct command sources seen (services that take commands)",
+    ),
+    (
+        "refused",
+        "inputs refused for their values (non-finite, a command beyond its envelope)",
+    ),
+    (
+        "clamped",
+        "commands bounded to the vehicle's input and rate limits",
+    ),
+    (
+        "foreign",
+        "commands from a source other than the one in control (ignored)",
+    ),
+    (
         "loop_latency_samples",
         "plant only: commands whose control-loop latency (state published -> command received) was measured so far; 0 elsewhere",
     ),
@@ -332,6 +348,10 @@ fn health_rows(log: &Log) -> String {
                 &h.malformed,
                 &h.gaps,
                 &h.published,
+                &h.command_sources,
+                &h.refused,
+                &h.clamped,
+                &h.foreign,
                 &h.loop_latency_samples,
                 &h.loop_latency_p50_ms,
                 &h.loop_latency_p99_ms,

@@ -6,6 +6,8 @@
 //!   plant steps only when the command for the current tick has arrived);
 //! * [`StopFlag`] — SIGINT/SIGTERM turn into a flag, so services stop cleanly and exit 0;
 //! * [`Heartbeat`] — the health message each service publishes once per second;
+//! * [`CommandGate`] — what a vehicle lets through of its commands: one source at a time,
+//!   inside its envelope;
 //! * [`defaults`] — the services' default settings, named once;
 //! * [`ServiceName`] — the stack's services: names, start/stop order, restart policy.
 //!
@@ -14,11 +16,13 @@
 #![warn(missing_docs)]
 
 mod args;
+mod command_gate;
 pub mod defaults;
 mod heartbeat;
 mod service_name;
 
 pub use args::{BusArgs, Clock, ServiceArgs, ServiceConfig};
+pub use command_gate::{CommandEnvelope, CommandGate, GateCounts, Refusal, TOLERANCE, Verdict};
 pub use heartbeat::Heartbeat;
 pub use service_name::{RestartPolicy, ServiceName};
 

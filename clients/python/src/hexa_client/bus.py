@@ -21,7 +21,7 @@ from typing import Any, Generic, TypeVar
 
 import zenoh
 
-from .messages import Message
+from .messages import Health, Message, VelocityCommand
 from .topics import Topic, liveliness_key
 from .wire import DecodeError
 
@@ -83,8 +83,25 @@ class SubscriptionStats:
     malformed: int = 0  #: payloads refused by the decoder
     gaps: int = 0  #: messages missing by sequence number
     restarts: int = 0  #: sequence numbers that went backwards (a publisher restarted)
-    last_seq: int | None = None  #: the last sequence number seen
+    last_seq: int | None = None  #: the last sequence number seen (of any publisher)
     handler_errors: int = 0  #: exceptions raised by the handler (caught and logged)
+    publishers: int = 0  #: distinct publishers seen
+    #: ``(publisher, last seq)`` of the most recent publishers (gaps are per publisher)
+    last_by_publisher: tuple[tuple[int, int], ...] = ()
+
+
+#: How many publishers of one topic a subscription remembers (as ``hexa_bus``).
+PUBLISHERS_TRACKED = 16
+
+
+def _publisher(msg: object) -> int:
+    """Who published ``msg`` where a topic can have several (``Message::publisher`` in Rust):
+    a command's source, a heartbeat's service and process; 0 otherwise."""
+    if isinstance(msg, VelocityCommand):
+        return int(msg.source)
+    if isinstance(msg, Health):
+        return (int(msg.service) << 32) | int(msg.pid)
+    return 0
 
 
 class Subscription(Generic[M]):
@@ -134,7 +151,7 @@ class Subscription(Generic[M]):
                     self._on_malformed(e, payload)
                 return
             with self._lock:
-                self._stats = _count(self._stats, msg.seq)
+                self._stats = _count(self._stats, _publisher(msg), msg.seq)
             self._deliver(msg)
         except Exception:  # noqa: BLE001 - the handler's error must not reach Zenoh
             with self._lock:
@@ -180,17 +197,29 @@ class Subscription(Generic[M]):
         self.close()
 
 
-def _count(s: SubscriptionStats, seq: int) -> SubscriptionStats:
-    gaps, restarts = s.gaps, s.restarts
-    if s.last_seq is not None:
-        if seq == s.last_seq + 1:
-            pass
-        elif seq > s.last_seq:
-            gaps += seq - s.last_seq - 1
-        else:
-            restarts += 1
+def _count(s: SubscriptionStats, publisher: int, seq: int) -> SubscriptionStats:
+    gaps, restarts, publishers = s.gaps, s.restarts, s.publishers
+    known = dict(s.last_by_publisher)
+    last = known.pop(publisher, None)
+    if last is None:
+        publishers += 1
+        if len(known) >= PUBLISHERS_TRACKED:
+            known.pop(next(iter(known)))
+    elif seq == last + 1:
+        pass
+    elif seq > last:
+        gaps += seq - last - 1
+    else:
+        restarts += 1
+    known[publisher] = seq
     return dataclasses.replace(
-        s, received=s.received + 1, gaps=gaps, restarts=restarts, last_seq=seq
+        s,
+        received=s.received + 1,
+        gaps=gaps,
+        restarts=restarts,
+        last_seq=seq,
+        publishers=publishers,
+        last_by_publisher=tuple(known.items()),
     )
 
 

@@ -525,7 +525,9 @@ class VelocityCommand(Message):
     state_wall_ns: int = _f(U64, 0)  #: when that state was published [ns]
     u: tuple[float, ...] = _f(_Array(F64, 4), factory=_zeros(4))  #: [m/s, m/s, m/s, rad/s]
     mode: CommandMode = _f(U32, CommandMode.TRACKING, code=CommandMode)
-    reserved: int = _f(U32, 0)
+    #: who commands: an id the commanding process draws at its start (0: not identified); a
+    #: vehicle follows one source at a time
+    source: int = _f(U32, 0)
 
 
 @dataclass
@@ -624,7 +626,10 @@ class Health(Message):
     pid: int = _f(U32, 0)
     vehicle_mode: VehicleMode = _f(U32, VehicleMode.NONE, code=VehicleMode)
     vehicle_armed: int = _f(U32, 0, check=_zero_or_one)  #: 1 when armed, else 0
-    reserved: int = _f(U32, 0)
+    command_sources: int = _f(U32, 0)  #: distinct command sources seen (vehicle services)
+    refused: int = _f(U64, 0)  #: inputs refused for their values (non-finite, beyond the envelope)
+    clamped: int = _f(U64, 0)  #: commands bounded to the envelope (limits, rate limits)
+    foreign: int = _f(U64, 0)  #: commands from a source other than the one in control
 
 
 @dataclass
