@@ -18,15 +18,46 @@ x-service: &service
   image: ${HEXA_IMAGE:-hexa:local}
   build: { context: .., dockerfile: deploy/Dockerfile }
   user: "10001:10001"
-  restart: "no"
+  # Restarted by Docker when the process dies of a fault (a crash, an OOM kill, a signal):
+  # `docker kill` and `docker stop` are an operator's stop and leave it down (Docker's rule).
+  restart: on-failure
+  # Hardening: no privilege gain, no capabilities, a read-only root file system (the services
+  # write only their volumes and the shared memory).
+  security_opt: ["no-new-privileges:true"]
+  cap_drop: [ALL]
+  read_only: true
 
 x-scenario: &scenario ${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}
 
 services:
+  # The air host's shared memory. Holds the IPC namespace and /dev/shm (256 MB; Docker's default is
+  # 64 MB) the services of that host join, and does nothing else, so it never needs
+  # restarting: a restarted service joins the same shared memory.
+  air-shm:
+    <<: *service
+    command: ["bus", "hold"]
+    volumes: [air-iox:/tmp/iceoryx2]
+    ipc: shareable
+    shm_size: 268435456
+    network_mode: none
+  # The ground host's shared memory. Holds the IPC namespace and /dev/shm (256 MB; Docker's default is
+  # 64 MB) the services of that host join, and does nothing else, so it never needs
+  # restarting: a restarted service joins the same shared memory.
+  ground-shm:
+    <<: *service
+    command: ["bus", "hold"]
+    volumes: [ground-iox:/tmp/iceoryx2]
+    ipc: shareable
+    shm_size: 268435456
+    network_mode: none
   router:
     <<: *service
     # A real init as PID 1: glibc's abort() cannot kill PID 1 and would show as SIGSEGV (139).
     init: true
+    # The audit trail on stderr (`docker logs`): refused handshakes (WARN), identities that
+    # match no ACL subject, and each message the ACL denies.
+    environment:
+      RUST_LOG: "warn,zenoh::net::routing::interceptor::access_control=trace"
     command: ["bus", "router", "--listen", "quic/0.0.0.0:7447",
               "--zenoh-config", "/etc/hexa/zenoh/router.json5"]
     volumes: ["${HEXA_CERTS:?HEXA_CERTS: the folder deploy/certs.sh wrote}/router:/etc/hexa/certs:ro"]
@@ -35,37 +66,36 @@ services:
   # ---- air: the vehicle -------------------------------------------------------------------
   air-bridge:
     <<: *service
-    command: ["bridge", "--node", "air-bridge",
+    command: ["bridge", "--node", "air-bridge", "--scenario", *scenario,
               "--config", "/etc/hexa/bridge/air-ctl-${HEXA_CONTROLLER:-ground}.toml"]
     volumes: [air-iox:/tmp/iceoryx2, "${HEXA_CERTS}/air:/etc/hexa/certs:ro"]
-    ipc: "service:air-logger"
+    ipc: "service:air-shm"
     networks: [air]
-    depends_on: [router, air-logger]
+    depends_on: [air-shm, router, air-logger]
   air-logger:
     <<: *service
+    ipc: "service:air-shm"
+    depends_on: [air-shm]
     command: ["logger", "--out", "/log/air.mcap", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
     volumes: [air-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
-    # Holds the air host's IPC namespace and /dev/shm, which the air services join.
-    ipc: shareable
-    shm_size: 268435456
     network_mode: none
   plant-sim:
     <<: *service
     command: ["plant-sim", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
     volumes: [air-iox:/tmp/iceoryx2]
-    ipc: "service:air-logger"
+    ipc: "service:air-shm"
     network_mode: none
-    depends_on: [air-bridge, air-logger, controller, ground-bridge]
+    depends_on: [air-shm, air-bridge, air-logger, controller, ground-bridge]
 
   # ---- the controller: on the host HEXA_CONTROLLER_HOST (ground or air) ---------------------
   controller:
     <<: *service
     command: ["controller", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
     volumes: ["${HEXA_CONTROLLER_HOST:-ground}-iox:/tmp/iceoryx2"]
-    ipc: "service:${HEXA_CONTROLLER_IPC:-logger}"
+    ipc: "service:${HEXA_CONTROLLER_IPC:-ground-shm}"
     network_mode: none
-    depends_on: [logger, air-logger]
+    depends_on: [air-shm, ground-shm, logger, air-logger]
 
   # ---- ground: the ground station ---------------------------------------------------------
   ground-bridge:
@@ -73,16 +103,16 @@ services:
     command: ["bridge", "--node", "ground-bridge",
               "--config", "/etc/hexa/bridge/ground-ctl-${HEXA_CONTROLLER:-ground}.toml"]
     volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_CERTS}/ground:/etc/hexa/certs:ro"]
-    ipc: "service:logger"
+    ipc: "service:ground-shm"
     networks: [ground]
-    depends_on: [router, logger]
+    depends_on: [ground-shm, router, logger]
   obstacle-gen:
     <<: *service
     command: ["obstacle-gen", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
     volumes: [ground-iox:/tmp/iceoryx2]
-    ipc: "service:logger"
+    ipc: "service:ground-shm"
     network_mode: none
-    depends_on: [logger]
+    depends_on: [ground-shm, logger]
   # The live view on the ground (Foxglove WebSocket), from the ground's shared memory: open
   # ws://localhost:8765 in Foxglove. Published on the host's loopback only; HEXA_VIEWER_PUBLISH
   # (127.0.0.1:8765) moves it.
@@ -91,18 +121,17 @@ services:
     command: ["viewer", "--listen", "0.0.0.0:8765", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
     volumes: [ground-iox:/tmp/iceoryx2]
-    ipc: "service:logger"
+    ipc: "service:ground-shm"
     network_mode: bridge
     ports: ["${HEXA_VIEWER_PUBLISH:-127.0.0.1:8765}:8765"]
-    depends_on: [logger]
+    depends_on: [ground-shm, logger]
   logger:
     <<: *service
+    ipc: "service:ground-shm"
+    depends_on: [ground-shm]
     command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
     volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
-    # Holds the ground host's IPC namespace and /dev/shm.
-    ipc: shareable
-    shm_size: 268435456
     network_mode: none
 
 networks:

@@ -19,11 +19,38 @@ x-service: &service
   image: ${HEXA_IMAGE:-hexa:local}
   build: { context: .., dockerfile: deploy/Dockerfile }
   user: "10001:10001"
-  restart: "no"
+  # Restarted by Docker when the process dies of a fault (a crash, an OOM kill, a signal):
+  # `docker kill` and `docker stop` are an operator's stop and leave it down (Docker's rule).
+  restart: on-failure
+  # Hardening: no privilege gain, no capabilities, a read-only root file system (the services
+  # write only their volumes and the shared memory).
+  security_opt: ["no-new-privileges:true"]
+  cap_drop: [ALL]
+  read_only: true
 
 x-scenario: &scenario ${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}
 
 services:
+  # The air host's shared memory. Holds the IPC namespace and /dev/shm (256 MB; Docker's default is
+  # 64 MB) the services of that host join, and does nothing else, so it never needs
+  # restarting: a restarted service joins the same shared memory.
+  air-shm:
+    <<: *service
+    command: ["bus", "hold"]
+    volumes: [air-iox:/tmp/iceoryx2]
+    ipc: shareable
+    shm_size: 268435456
+    network_mode: none
+  # The ground host's shared memory. Holds the IPC namespace and /dev/shm (256 MB; Docker's default is
+  # 64 MB) the services of that host join, and does nothing else, so it never needs
+  # restarting: a restarted service joins the same shared memory.
+  ground-shm:
+    <<: *service
+    command: ["bus", "hold"]
+    volumes: [ground-iox:/tmp/iceoryx2]
+    ipc: shareable
+    shm_size: 268435456
+    network_mode: none
   # The flight controller (a simulated PX4). Its true state and health go on the companion's
   # bus too, for the log's metrics: a real flight controller has no true state to give.
   plant-sim:
@@ -31,9 +58,9 @@ services:
     command: ["plant-sim", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml",
               "--mavlink", "udpout:vehicle-link:14540"]
     volumes: [air-iox:/tmp/iceoryx2]
-    ipc: "service:air-logger"
+    ipc: "service:air-shm"
     networks: [fcu]
-    depends_on: [vehicle-link]
+    depends_on: [air-shm, vehicle-link]
 
   # The companion computer.
   vehicle-link:
@@ -41,43 +68,48 @@ services:
     command: ["vehicle-link", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml",
               "--mavlink", "udpin:0.0.0.0:14540", "--arm", "--offboard", "--time-origin", "boot"]
     volumes: [air-iox:/tmp/iceoryx2]
-    ipc: "service:air-logger"
+    ipc: "service:air-shm"
     networks: [fcu]
-    depends_on: [air-logger, controller, obstacle-gen]
+    depends_on: [air-shm, air-logger, controller, obstacle-gen]
   controller:
     <<: *service
     command: ["controller", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
     volumes: [air-iox:/tmp/iceoryx2]
-    ipc: "service:air-logger"
+    ipc: "service:air-shm"
     network_mode: none
-    depends_on: [air-logger]
+    depends_on: [air-shm, air-logger]
   obstacle-gen:
     <<: *service
     command: ["obstacle-gen", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
     volumes: [air-iox:/tmp/iceoryx2]
-    ipc: "service:air-logger"
+    ipc: "service:air-shm"
     network_mode: none
-    depends_on: [air-logger]
+    depends_on: [air-shm, air-logger]
   air-logger:
     <<: *service
+    ipc: "service:air-shm"
+    depends_on: [air-shm]
     command: ["logger", "--out", "/log/air.mcap", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
     volumes: [air-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
-    ipc: shareable
-    shm_size: 268435456
     network_mode: none
   air-bridge:
     <<: *service
-    command: ["bridge", "--node", "air-bridge", "--config", "/etc/hexa/bridge/air-vehicle.toml"]
+    command: ["bridge", "--node", "air-bridge", "--scenario", *scenario,
+              "--config", "/etc/hexa/bridge/air-vehicle.toml"]
     volumes: [air-iox:/tmp/iceoryx2, "${HEXA_CERTS:?HEXA_CERTS: the folder deploy/certs.sh wrote}/air:/etc/hexa/certs:ro"]
-    ipc: "service:air-logger"
+    ipc: "service:air-shm"
     networks: [air]
-    depends_on: [router, air-logger]
+    depends_on: [air-shm, router, air-logger]
 
   # The ground station.
   router:
     <<: *service
     init: true
+    # The audit trail on stderr (`docker logs`): refused handshakes (WARN), identities that
+    # match no ACL subject, and each message the ACL denies.
+    environment:
+      RUST_LOG: "warn,zenoh::net::routing::interceptor::access_control=trace"
     command: ["bus", "router", "--listen", "quic/0.0.0.0:7447",
               "--zenoh-config", "/etc/hexa/zenoh/router.json5"]
     volumes: ["${HEXA_CERTS}/router:/etc/hexa/certs:ro"]
@@ -86,9 +118,9 @@ services:
     <<: *service
     command: ["bridge", "--node", "ground-bridge", "--config", "/etc/hexa/bridge/ground-ctl-onboard.toml"]
     volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_CERTS}/ground:/etc/hexa/certs:ro"]
-    ipc: "service:logger"
+    ipc: "service:ground-shm"
     networks: [ground]
-    depends_on: [router, logger]
+    depends_on: [ground-shm, router, logger]
   # The live view on the ground (Foxglove WebSocket), from the ground's shared memory: open
   # ws://localhost:8765 in Foxglove. Published on the host's loopback only; HEXA_VIEWER_PUBLISH
   # (127.0.0.1:8765) moves it.
@@ -97,17 +129,17 @@ services:
     command: ["viewer", "--listen", "0.0.0.0:8765", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
     volumes: [ground-iox:/tmp/iceoryx2]
-    ipc: "service:logger"
+    ipc: "service:ground-shm"
     network_mode: bridge
     ports: ["${HEXA_VIEWER_PUBLISH:-127.0.0.1:8765}:8765"]
-    depends_on: [logger]
+    depends_on: [ground-shm, logger]
   logger:
     <<: *service
+    ipc: "service:ground-shm"
+    depends_on: [ground-shm]
     command: ["logger", "--out", "/log/ground.mcap", "--config", "/etc/hexa/services/default.toml",
               "--scenario", *scenario]
     volumes: [ground-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
-    ipc: shareable
-    shm_size: 268435456
     network_mode: none
 
 networks:

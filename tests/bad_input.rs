@@ -372,6 +372,10 @@ fn bad_commands_never_reach_the_plant() {
         h.malformed, h.received
     );
     assert_eq!(h.malformed, malformed);
+    assert_eq!(
+        h.refused, h.received,
+        "every decoded non-finite command refused"
+    );
     assert!(
         seen.true_state.iter().all(VehicleState::is_finite),
         "NaN never reaches the plant"
@@ -385,4 +389,114 @@ fn bad_commands_never_reach_the_plant() {
         "the plant stays in failsafe without a valid command"
     );
     let _ = rejected;
+}
+
+#[test]
+fn out_of_envelope_commands_are_refused_or_bounded_counted_and_never_exceed_the_limits() {
+    let scenario = hexa_scenario::Scenario::load(&paper_sim()).expect("scenario");
+    let limits = &scenario.spec.controller.nmpc;
+    let (input_max, rate_max) = (limits.input_max, limits.input_rate_max);
+    let period = scenario.spec.run.period_s;
+    let ep = format!("tcp/127.0.0.1:{}", free_port().expect("port"));
+    let mut plant = service(
+        "plant-sim",
+        &["--transport", "zenoh", "--listen", &ep, "--speed", "2"],
+    );
+    let obs = Observer::start(zenoh_peer(&ep), &unique("envobs"));
+    let rogue = rogue_session(&ep);
+    std::thread::sleep(Duration::from_millis(800));
+    let command = |seq: u64, u: [f64; 4]| VelocityCommand {
+        stamp_s: 0.0,
+        wall_ns: wall_ns(),
+        seq,
+        state_seq: seq,
+        state_wall_ns: 0,
+        u,
+        mode: CommandMode::Tracking.code(),
+        source: 77,
+    };
+    // Absurd values: refused (the issue's 1e6 and 1e300, and -5 m/s of yaw rate).
+    let absurd = [
+        [1e6, 0.0, 0.0, 0.0],
+        [0.0, 1e300, 0.0, 0.0],
+        [0.0, 0.0, 0.0, -5.0],
+    ];
+    for (i, u) in absurd.iter().enumerate() {
+        put(&rogue, "hexa/hexa1/command", encode(&command(i as u64, *u)));
+        std::thread::sleep(Duration::from_millis(25));
+    }
+    // Beyond the bounds but plausible, with a step far above the rate limit, for 3 s of
+    // simulated time: clamped to the bounds and ramped at the rate limit.
+    // (Not the yaw rate: turning couples the body velocities, and their rates would not show
+    // the ramp alone.)
+    let over = [
+        1.8 * input_max[0],
+        -1.5 * input_max[1],
+        1.9 * input_max[2],
+        0.0,
+    ];
+    for i in 0..30 {
+        put(&rogue, "hexa/hexa1/command", encode(&command(3 + i, over)));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let h = obs.wait_for("plant health with the counts", GUARD, |s| {
+        health(s, ServiceKind::PlantSim).filter(|h| h.received >= 33 && h.refused >= 3)
+    });
+    let seen = obs.finish();
+    let _ = std::process::Command::new("kill")
+        .arg("-TERM")
+        .arg(plant.pid().to_string())
+        .status();
+    while plant.next_line(Duration::from_secs(5)).is_some() {}
+    assert!(plant.wait().expect("exits").success(), "plant exits 0");
+    // The body velocities of the true state: within the bounds (give or take the model's
+    // overshoot and the wind), and ramping: half a second after the vehicle starts moving the
+    // rate limit allows at most 5 steps (0.25 m/s); the unbounded step would be near 1 m/s.
+    let peak: Vec<f64> = (0..3)
+        .map(|i| {
+            seen.true_state
+                .iter()
+                .map(|s| s.x[4 + i].abs() / input_max[i])
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let start = seen
+        .true_state
+        .iter()
+        .find(|s| s.x[4].abs() > 0.01)
+        .map_or(0.0, |s| s.stamp_s);
+    let early = seen
+        .true_state
+        .iter()
+        .find(|s| s.stamp_s >= start + 0.5)
+        .map_or([0.0; 3], |s| [s.x[4], s.x[5], s.x[6]]);
+    let ramp_allows = 5.0 * rate_max[0];
+    let moved = seen
+        .true_state
+        .first()
+        .zip(seen.true_state.last())
+        .map_or(0.0, |(a, b)| {
+            ((b.x[0] - a.x[0]).powi(2) + (b.x[1] - a.x[1]).powi(2)).sqrt()
+        });
+    eprintln!(
+        "FIGURE envelope: 3 absurd commands refused {}, 30 over-bound commands clamped {}; \
+         peak velocity / bound {peak:.3?}; velocities 0.5 s after the start {early:.3?} m/s \
+         (the ramp allows {ramp_allows:.2}); moved {moved:.2} m; period {period} s",
+        h.refused, h.clamped
+    );
+    assert_eq!(h.refused, 3, "the absurd values are refused");
+    assert_eq!(h.clamped, 30, "every over-bound command is bounded");
+    assert_eq!((h.foreign, h.command_sources), (0, 1));
+    assert!(
+        peak.iter().all(|&p| p <= 1.15),
+        "never beyond the input bounds: {peak:?}"
+    );
+    assert!(
+        early.iter().all(|v| v.abs() <= ramp_allows + 0.1),
+        "the step is ramped at the rate limit: {early:?}"
+    );
+    assert!(
+        seen.true_state.iter().all(VehicleState::is_finite),
+        "the plant stays finite"
+    );
 }

@@ -1,13 +1,18 @@
 //! Docker deployments (issue 7): real containers, real TLS, real Zenoh, nothing mocked.
 //!
-//! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: five containers over iceoryx2,
-//!   the live viewer among them (a Foxglove WebSocket client receives the state and the scene).
+//! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: five containers over iceoryx2
+//!   around the shared-memory holder, the live viewer among them (a Foxglove WebSocket client
+//!   receives the state and the scene).
+//! * `one_host_compose_restarts_a_crashed_logger_and_controller` — the same file; the logger's
+//!   and then the controller's process killed mid-flight: Docker restarts each into the same
+//!   shared memory, the new logger file holds every topic, the new controller commands again.
 //! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
 //!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
 //!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL.
 //! * `split_partition_and_rogues` — rogue containers without a certificate and with a valid
-//!   certificate of the wrong identity, then the ground network cut for 5 s.
+//!   certificate of the wrong identity, then the ground network cut for 5 s, then the ground
+//!   logger's and the controller's processes killed (restarted by Docker, as on one host).
 //!
 //! Each flight is the whole `paper-sim` scenario (100 s) in real time; its log must show zero
 //! safety violations and a tracking RMSE within 15 % of the lockstep figure of the same
@@ -127,7 +132,7 @@ fn one_host_compose_flies_paper_sim() {
         }
     }
     drop(live);
-    fly(&mut d, "log.mcap", 5);
+    fly(&mut d, "log.mcap", 6);
     // The README's next step: `hexa report` on the compose log (its scenario is recorded).
     let report = d.dir.join("report");
     run(Command::new(hexa_tests::hexa_exe())
@@ -153,7 +158,7 @@ fn split_ground_controller_flies_paper_sim() {
         Some("split-ground.env"),
     );
     d.make_certs();
-    fly(&mut d, "ground.mcap", 9);
+    fly(&mut d, "ground.mcap", 11);
 }
 
 #[test]
@@ -167,7 +172,7 @@ fn split_onboard_controller_flies_paper_sim() {
         Some("split-onboard.env"),
     );
     d.make_certs();
-    fly(&mut d, "ground.mcap", 9);
+    fly(&mut d, "ground.mcap", 11);
 }
 
 /// The vehicle deployment: the loop closes through MAVLink between the companion computer's
@@ -180,7 +185,7 @@ fn vehicle_compose_flies_paper_sim_through_mavlink() {
     }
     let mut d = Deployment::new("vehicle", "compose.vehicle.yaml", None);
     d.make_certs();
-    fly(&mut d, "air.mcap", 10);
+    fly(&mut d, "air.mcap", 12);
     let ground = hexa_log::read_log(&d.log("ground.mcap")).expect("the ground log");
     assert!(
         ground.true_state.len() > 1000 && !ground.telemetry.is_empty(),
@@ -319,6 +324,116 @@ fn rogues(d: &Deployment) {
     );
 }
 
+/// When the logger and then the controller were killed, and when each ran again (wall ns).
+#[derive(Debug, Clone, Copy)]
+struct Crashes {
+    logger: (u64, u64),
+    controller: (u64, u64),
+}
+
+/// Kills the logger's process, waits for Docker to restart it, flies on, then the same for the
+/// controller.
+fn crash_logger_then_controller(d: &Deployment) -> Crashes {
+    let logger_ns = d.crash("logger");
+    let logger_back = d.wait_restarted("logger", 1, Duration::from_secs(60));
+    std::thread::sleep(Duration::from_secs(8));
+    let controller_ns = d.crash("controller");
+    let controller_back = d.wait_restarted("controller", 1, Duration::from_secs(60));
+    Crashes {
+        logger: (logger_ns, logger_back),
+        controller: (controller_ns, controller_back),
+    }
+}
+
+/// The logs after the crashes: the killed logger's file reads to its last flush, the new one
+/// holds every topic and is complete, the restarted controller (a new command source) commands
+/// again, and the whole flight keeps out of every sphere.
+fn check_restarts(log: &Path, name: &str, crashes: Crashes) {
+    let first = hexa_log::read_log(log).expect("the killed logger's file");
+    assert!(
+        !first.complete,
+        "{name}: the killed logger's file has no summary"
+    );
+    let second_path = log.with_file_name(format!(
+        "{}-1.mcap",
+        log.file_stem().expect("stem").to_string_lossy()
+    ));
+    let second = hexa_log::read_log(&second_path).expect("the restarted logger's file");
+    assert!(
+        second.complete,
+        "{name}: the restarted logger closed its file"
+    );
+    let topics = [
+        ("state", second.state.len()),
+        ("true_state", second.true_state.len()),
+        ("command", second.command.len()),
+        ("obstacles", second.obstacles.len()),
+        ("telemetry", second.telemetry.len()),
+        ("health", second.health.len()),
+        ("plan", second.plan.len()),
+    ];
+    assert!(
+        topics.iter().all(|(_, n)| *n > 0),
+        "{name}: the new file holds every topic: {topics:?}"
+    );
+    let all = hexa_log::read_run_logs(log).expect("both files");
+    let at = |ns: u64| {
+        all.true_state
+            .iter()
+            .find(|s| s.wall_ns >= ns)
+            .map_or(f64::NAN, |s| s.stamp_s)
+    };
+    let old_source = all
+        .command
+        .iter()
+        .rfind(|c| c.wall_ns < crashes.controller.0)
+        .expect("commands before the crash")
+        .source;
+    let resumed = all
+        .command
+        .iter()
+        .find(|c| c.wall_ns > crashes.controller.0 && c.source != old_source)
+        .expect("the restarted controller commands again");
+    let crash_s = at(crashes.controller.0);
+    let back_s = at(crashes.controller.1);
+    let scenario = hexa_scenario::Scenario::load(&paper_sim()).expect("scenario");
+    let m = hexa_report::metrics_from_log(&scenario.spec, &all);
+    eprintln!(
+        "figure {name} restarts: logger killed at t = {:.2} s, running again at {:.2} s ({} + {}          messages in the two files); controller killed at t = {crash_s:.2} s, running again at          {back_s:.2} s, first command of its new source ({:#010x}) stamped {:.2} s: tracking          resumed {:.2} s after the kill; violations {}, min clearance {:?} m, rmse {:.4} m",
+        at(crashes.logger.0),
+        at(crashes.logger.1),
+        first.counts.values().sum::<u64>(),
+        second.counts.values().sum::<u64>(),
+        resumed.source,
+        resumed.stamp_s,
+        resumed.stamp_s - crash_s,
+        m.safety_violations,
+        m.min_clearance_m,
+        m.rmse_pos_m
+    );
+    assert_eq!(m.safety_violations, 0, "{name}: safety violations");
+    assert!(
+        resumed.stamp_s - crash_s <= 10.0,
+        "{name}: tracking resumed {:.2} s after the kill",
+        resumed.stamp_s - crash_s
+    );
+}
+
+#[test]
+fn one_host_compose_restarts_a_crashed_logger_and_controller() {
+    if !docker_ready() {
+        return;
+    }
+    let mut d = Deployment::new("crash", "compose.yaml", None);
+    d.up();
+    std::thread::sleep(Duration::from_secs(15));
+    let crashes = crash_logger_then_controller(&d);
+    let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
+    assert_eq!(plant, 0, "plant-sim exit code");
+    d.down_after_crashes(6, &["logger", "controller"]);
+    check_restarts(&d.log("log.mcap"), "one-host", crashes);
+}
+
 #[test]
 fn split_partition_and_rogues() {
     if !docker_ready() {
@@ -345,9 +460,11 @@ fn split_partition_and_rogues() {
         states.iter().all(|(_, s, _)| s == "running"),
         "after the partition every container runs: {states:?}"
     );
+    let crashes = crash_logger_then_controller(&d);
     let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
     assert_eq!(plant, 0, "plant-sim exit code");
-    d.down_all_zero(9);
+    d.down_after_crashes(11, &["logger", "controller"]);
+    check_restarts(&d.log("ground.mcap"), "split", crashes);
 
     // What the vehicle saw (the onboard recorder).
     let air = hexa_log::read_log(&d.log("air.mcap")).expect("air log");

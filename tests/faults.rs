@@ -745,3 +745,110 @@ fn hexa_run_supervisor_restarts_a_killed_controller_and_logger() {
         "the new file continues after the old one"
     );
 }
+
+/// Largest distance between the vehicle and its reference over true states stamped in
+/// `[from_s, to_s]`.
+fn max_tracking_error(seen: &Seen, from_s: f64, to_s: f64) -> f64 {
+    let reference = &scenario().spec.reference;
+    seen.true_state
+        .iter()
+        .filter(|s| s.stamp_s >= from_s && s.stamp_s <= to_s)
+        .map(|s| {
+            let r = reference.pose_at(s.stamp_s);
+            ((s.x[0] - r[0]).powi(2) + (s.x[1] - r[1]).powi(2) + (s.x[2] - r[2]).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_second_commander_is_refused_reported_within_a_period_and_never_takes_over() {
+    let (mut stack, obs) = start("twocmd", StackOptions::default());
+    let period = scenario().spec.run.period_s;
+    obs.wait_sim(6.0, GUARD);
+    let before = obs.with(|s| max_tracking_error(s, 4.0, 6.0));
+    // An authorised second commander floods valid commands (backwards at 0.9 m/s, inside
+    // the envelope) at 2 kHz for 2 s of wall time over the same shared memory.
+    const FLOOD: u64 = 4000;
+    const FLOOD_SOURCE: u32 = 0x0bad_f00d;
+    let flood_ns = wall_ns();
+    let out = std::process::Command::new(hexa_tests::hexa_exe())
+        .args(["bus", "burst", "--topic", "command", "--rate", "2000"])
+        .args(["--count", &FLOOD.to_string(), "--marker=-0.9"])
+        .args(["--source", &FLOOD_SOURCE.to_string(), "--settle", "0.2"])
+        .args(["--domain", &stack.domain])
+        .output()
+        .expect("hexa bus burst runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let flood_end_s = obs.with(Seen::now_s);
+    // Detection: the plant's first heartbeat counting a foreign command, against the state
+    // it had published when the observer saw the first flood command (the plant's own clock).
+    let first_foreign = obs.wait_for("the plant reporting a foreign command", GUARD, |s| {
+        s.health_of(ServiceKind::PlantSim)
+            .find(|h| h.wall_ns > flood_ns && h.foreign > 0)
+            .copied()
+    });
+    let (first_flood_s, sources) = obs.with(|s| {
+        let first = s
+            .command
+            .iter()
+            .find(|c| c.source == FLOOD_SOURCE)
+            .expect("the observer saw the flood");
+        let at = s
+            .true_state
+            .iter()
+            .rfind(|x| x.wall_ns <= first.wall_ns)
+            .map_or(0.0, |x| x.stamp_s);
+        (at, first_foreign.command_sources)
+    });
+    obs.wait_sim(flood_end_s + 3.0, GUARD);
+    let failed = stack.stop_all();
+    let seen = obs.finish();
+    let last = seen
+        .health_of(ServiceKind::PlantSim)
+        .last()
+        .copied()
+        .expect("plant health");
+    let degraded = seen
+        .health_of(ServiceKind::PlantSim)
+        .any(|h| h.wall_ns > flood_ns && h.state().is_ok_and(|s| s == HealthState::Degraded));
+    let during = max_tracking_error(&seen, first_flood_s, flood_end_s + 3.0);
+    let min = assert_safe(&seen, "second commander");
+    eprintln!(
+        "FIGURE second-commander: {FLOOD} flood commands; plant counted foreign {}, gaps {} \
+         (received {}), {sources} sources; first report at t={:.2} for a flood first seen at \
+         t={first_flood_s:.2}; degraded {degraded}; max tracking error {before:.3} m before (t 4–6 s), \
+         {during:.3} m during and after; min clearance {min:.3} m",
+        last.foreign, last.gaps, last.received, first_foreign.stamp_s,
+    );
+    assert_eq!(sources, 2, "the controller and the flood");
+    assert!(
+        first_foreign.stamp_s <= first_flood_s + period + 1e-6,
+        "reported within one period"
+    );
+    assert!(degraded, "the plant's health says degraded while contested");
+    // (Flood commands the plant's buffer overflowed count as that source's gaps; the last
+    // few lost leave no gap behind them.)
+    assert!(
+        last.foreign + last.gaps >= FLOOD * 9 / 10 && last.foreign <= FLOOD,
+        "every flood command refused or lost, never applied"
+    );
+    assert!(
+        last.gaps < FLOOD,
+        "gaps counted per source stay bounded by what was sent ({})",
+        last.gaps
+    );
+    // Flown backwards at 0.9 m/s for its 4 s of simulated time, the vehicle would be metres
+    // off its path; tracking as usual, it stays within the paper-sim's own errors.
+    assert!(
+        during <= 1.0,
+        "the flood never took over: tracking error {during:.3} m (before {before:.3} m)"
+    );
+    assert!(
+        failed.is_empty(),
+        "services that did not stop cleanly: {failed:?}"
+    );
+}

@@ -298,6 +298,82 @@ impl Deployment {
         );
     }
 
+    /// Kills `service`'s main process with SIGKILL from the host, as a crash or the kernel's
+    /// OOM killer does; returns the wall time. (Not `docker kill`: Docker counts that as an
+    /// operator's stop and never restarts the container.)
+    pub fn crash(&self, service: &str) -> u64 {
+        let id = self.container(service);
+        let pid = stdout(&run(Command::new("docker").args([
+            "inspect",
+            "-f",
+            "{{.State.Pid}}",
+            &id,
+        ])));
+        let at = now_ns();
+        run(Command::new("kill").args(["-KILL", pid.trim()]));
+        at
+    }
+
+    /// Waits (up to `timeout`) until `service`'s container has been restarted `times` times
+    /// and runs again; returns the wall time it was seen running.
+    pub fn wait_restarted(&self, service: &str, times: u32, timeout: Duration) -> u64 {
+        let id = self.container(service);
+        let deadline = Instant::now() + timeout;
+        loop {
+            let s = stdout(&run(Command::new("docker").args([
+                "inspect",
+                "-f",
+                "{{.RestartCount}} {{.State.Status}}",
+                &id,
+            ])));
+            let mut p = s.split_whitespace();
+            let count: u32 = p.next().and_then(|c| c.parse().ok()).unwrap_or(0);
+            if count >= times && p.next() == Some("running") {
+                return now_ns();
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{}: {service} not restarted after {timeout:?}: {s}",
+                self.project
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    /// `down`, then: `expected` containers, each of `crashed` died once by SIGKILL (137) and
+    /// then exited 0 at the end, every other container exited 0.
+    pub fn down_after_crashes(&mut self, expected: usize, crashed: &[&str]) {
+        let exits = self.down();
+        eprintln!("figure {} exit codes: {exits:?}", self.project);
+        for service in crashed {
+            let tag = format!("_{service}_");
+            let mut codes: Vec<i64> = exits
+                .iter()
+                .filter(|(n, _)| n.contains(&tag))
+                .map(|(_, c)| *c)
+                .collect();
+            codes.sort_unstable();
+            assert_eq!(
+                codes,
+                [0, 137],
+                "{}: {service} died {codes:?}",
+                self.project
+            );
+        }
+        assert_eq!(
+            exits.len(),
+            expected + crashed.len(),
+            "{}: die events {exits:?}",
+            self.project
+        );
+        assert!(
+            exits.iter().all(|(n, c)| *c == 0
+                || (*c == 137 && crashed.iter().any(|s| n.contains(&format!("_{s}_"))))),
+            "{}: a container exited non-zero: {exits:?}",
+            self.project
+        );
+    }
+
     /// Runs a one-off container of the image on one of the project's networks.
     pub fn docker_run(&self, network: &str, certs: &Path, args: &[&str]) -> Output {
         Command::new("docker")

@@ -23,6 +23,11 @@ pub enum BusCommand {
     Router(RouterArgs),
     /// List the iceoryx2 nodes of a domain and sweep the dead ones' resources.
     Nodes(NodesArgs),
+    /// Hold this container's shared memory (its IPC namespace and /dev/shm) for the services
+    /// that join it: do nothing until SIGTERM or SIGINT, then exit 0. A container running only
+    /// this never needs restarting, so the services around it can restart into the same
+    /// shared memory.
+    Hold,
 }
 
 /// `hexa bus echo`.
@@ -112,7 +117,18 @@ pub fn run(cmd: &BusCommand) -> anyhow::Result<ExitCode> {
         BusCommand::Burst(a) => burst(a),
         BusCommand::Router(a) => router(a),
         BusCommand::Nodes(a) => nodes(a),
+        BusCommand::Hold => hold(),
     }
+}
+
+fn hold() -> anyhow::Result<ExitCode> {
+    let stop = hexa_service::StopFlag::install()?;
+    println!("ready: holding this host's shared memory");
+    std::io::stdout().flush()?;
+    while !stop.is_set() {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn open(t: &TransportArgs, node: &str) -> anyhow::Result<Bus> {
@@ -280,6 +296,10 @@ fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
     };
     let cfg = settings.zenoh_config()?;
     let stop = hexa_service::StopFlag::install()?;
+    // Zenoh logs through `tracing`, to nothing unless a subscriber is installed: the router's
+    // audit trail (refused handshakes at WARN; ACL decisions on
+    // `zenoh::net::routing::interceptor::access_control`) goes to stderr per RUST_LOG.
+    zenoh::try_init_log_from_env();
     let session = {
         use zenoh::Wait;
         zenoh::open(cfg)

@@ -4,8 +4,8 @@
 use anyhow::{Context, bail};
 use hexa_model::{DmdcDynamics, Dynamics, Kinematics, ModelFile, VehicleModel};
 use hexa_sysid::{
-    Dataset, Derivative, DmdcFit, DmdcOptions, ElFit, ElOptions, Identifiability, RankSelection,
-    Validation, ZetaBound,
+    Dataset, Derivative, DmdcFit, DmdcOptions, ElFit, ElOptions, ExcitationOptions,
+    Identifiability, RankSelection, Validation, ZetaBound,
 };
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -123,6 +123,16 @@ pub struct SysidArgs {
     /// Seeds to fly `--fly` on (comma-separated, e.g. `1,2,3,4,5`); the scenario's own by default.
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub fly_seeds: Vec<u64>,
+    /// Fit even when the data does not excite every direction (a command channel that does
+    /// not vary beyond the velocity noise, or a regressor Ω = [μ; u] short of full rank or
+    /// below the noise threshold): a warning instead of a refusal. The model is then made up
+    /// in the missing directions.
+    #[arg(long)]
+    pub allow_poor_excitation: bool,
+    /// Fit from the readable part of a truncated MCAP log (no summary: the logger was killed
+    /// or the file was cut) or of one with unreadable messages: a warning instead of a refusal.
+    #[arg(long)]
+    pub allow_truncated: bool,
 }
 
 /// Flies `scenario` with its own controller model, then with each of `models`, on each seed
@@ -174,31 +184,107 @@ fn fly(path: &Path, models: &[(&str, VehicleModel)], seeds: &[u64]) -> anyhow::R
     Ok(s)
 }
 
-/// Loads DATA: MCAP when the file starts with the MCAP magic, CSV otherwise.
+/// Loads DATA: MCAP when the file starts with the MCAP magic, CSV otherwise. A truncated or
+/// damaged log is refused (see [`load`] to accept it).
 pub fn load_dataset(path: &Path, source: SourceArg) -> anyhow::Result<Dataset> {
+    Ok(load(path, source, false)?.data)
+}
+
+/// Identification data and what its file says about the flight.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The samples.
+    pub data: Dataset,
+    /// The command bounds of the scenario a log recorded (`[controller.nmpc] input_max`).
+    pub input_max: Option<[f64; 4]>,
+}
+
+/// Loads DATA as [`load_dataset`] does; with `allow_truncated` a truncated or damaged log is
+/// fitted from its readable part, with a warning on stderr.
+pub fn load(path: &Path, source: SourceArg, allow_truncated: bool) -> anyhow::Result<Loaded> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let origin = path.display().to_string();
     if bytes.starts_with(b"\x89MCAP") {
-        return dataset_from_log(path, source);
+        return dataset_from_log(path, source, allow_truncated);
     }
     let text = String::from_utf8(bytes)
         .map_err(|_| anyhow::anyhow!("{origin}: neither an MCAP log nor a UTF-8 CSV file"))?;
-    Ok(Dataset::from_csv(&text, &origin)?)
+    Ok(Loaded {
+        data: Dataset::from_csv(&text, &origin)?,
+        input_max: None,
+    })
 }
 
-fn dataset_from_log(path: &Path, source: SourceArg) -> anyhow::Result<Dataset> {
+/// What is wrong with a log the reader could not read whole, or `None` when it is intact.
+fn damage(log: &hexa_log::Log) -> Option<String> {
+    let total: u64 = log.counts.values().sum();
+    let readable = format!(
+        "{} messages were readable ({} states, {} commands)",
+        total - log.unreadable.min(total),
+        log.state.len(),
+        log.command.len()
+    );
+    match (log.complete, log.unreadable) {
+        (true, 0) => None,
+        (false, 0) => Some(format!(
+            "is truncated (it ends without its summary: the logger did not close it, or the \
+             file was cut): {readable}"
+        )),
+        (true, u) => Some(format!(
+            "is damaged: {u} of its {total} messages are unreadable"
+        )),
+        (false, u) => Some(format!(
+            "is truncated (it ends without its summary: the logger did not close it, or the \
+             file was cut) and damaged: {readable}, {u} were not"
+        )),
+    }
+}
+
+fn dataset_from_log(
+    path: &Path,
+    source: SourceArg,
+    allow_truncated: bool,
+) -> anyhow::Result<Loaded> {
     let log = hexa_log::read_log(path)?;
+    if let Some(what) = damage(&log) {
+        if allow_truncated {
+            eprintln!(
+                "hexa sysid: warning: log {} {what}; fitting from the readable part \
+                 (--allow-truncated)",
+                path.display()
+            );
+        } else if log.complete {
+            bail!(
+                "log {} {what}; pass --allow-truncated to fit from the readable messages",
+                path.display()
+            );
+        } else {
+            bail!(
+                "log {} {what}; recover it with `hexa log recover {}` first, or pass \
+                 --allow-truncated to fit from the readable part",
+                path.display(),
+                path.display()
+            );
+        }
+    }
+    // The bounds the flight obeyed, from the scenario it recorded (absent in older logs).
+    let input_max = log.scenario().and_then(|(_, text)| {
+        toml::from_str::<hexa_scenario::ScenarioFile>(text)
+            .ok()
+            .map(|s| s.controller.nmpc.input_max)
+    });
     let source = match source {
         SourceArg::Measured => hexa_convert::StateSource::Measured,
         SourceArg::True => hexa_convert::StateSource::True,
     };
-    Ok(hexa_convert::dataset(
+    let data = hexa_convert::dataset(
         &path.display().to_string(),
         &log.state,
         &log.true_state,
         &log.command,
         source,
-    )?)
+    )?;
+    Ok(Loaded { data, input_max })
 }
 
 fn window(d: Dataset, w: &Option<String>) -> anyhow::Result<Dataset> {
@@ -440,9 +526,10 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
     if matches!(method, Method::El | Method::Both) {
         el_options.validate()?;
     }
-    let data = window(load_dataset(&args.data, args.source)?, &args.window)?;
+    let loaded = load(&args.data, args.source, args.allow_truncated)?;
+    let data = window(loaded.data, &args.window)?;
     let val = match &args.validate {
-        Some(p) => Some(load_dataset(p, args.source)?),
+        Some(p) => Some(load(p, args.source, args.allow_truncated)?.data),
         None => None,
     };
     let truth = match &args.truth {
@@ -461,6 +548,27 @@ pub fn run(args: &SysidArgs) -> anyhow::Result<ExitCode> {
         data.dt(),
         data.len() as f64 * data.dt()
     );
+    // Before any fit: data that does not excite every direction gives a model made up there.
+    let excitation = hexa_sysid::excitation_report(
+        &data,
+        &ExcitationOptions {
+            input_max: loaded.input_max,
+        },
+    );
+    match excitation.check() {
+        Ok(()) => println!("{}", excitation.summary()),
+        Err(e) if args.allow_poor_excitation => {
+            eprintln!(
+                "hexa sysid: warning: {e}\n  fitting anyway (--allow-poor-excitation): the model \
+                 is not determined by the data in that direction"
+            );
+            println!("{}", excitation.summary());
+        }
+        Err(e) => bail!(
+            "{e}\n  fly an excitation that drives every channel (e.g. \
+             deploy/scenarios/sysid-excite.toml), or pass --allow-poor-excitation to fit anyway"
+        ),
+    }
     let source = args.data.display().to_string();
     let mut models: Vec<(&str, VehicleModel)> = Vec::new();
     if matches!(method, Method::Dmdc | Method::Both) {

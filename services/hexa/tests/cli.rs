@@ -302,3 +302,199 @@ fn an_output_command_whose_reader_has_gone_ends_quietly() {
         out.status
     );
 }
+
+/// `hexa sim` of the multisine excitation flight into `dir`; the log's path.
+fn excitation_log(dir: &std::path::Path) -> PathBuf {
+    let out = hexa()
+        .args(["sim", "deploy/scenarios/sysid-excite.toml", "-q", "--out"])
+        .arg(dir)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir.join("log.mcap")
+}
+
+/// Writes the scenario, states and commands of `log` to a new log at `path`, each command
+/// changed by `edit`, and with `garbage` one command message that is not JSON.
+fn rewrite_log(
+    log: &hexa_log::Log,
+    path: &std::path::Path,
+    edit: impl Fn(&mut hexa_msgs::VelocityCommand),
+    garbage: bool,
+) {
+    let vehicle = hexa_bus::BusConfig::default().vehicle;
+    let mut rec =
+        hexa_log::Recorder::create(path, std::time::Duration::from_secs(3600)).expect("create");
+    let (scenario, text) = log.scenario().expect("the scenario is recorded");
+    rec.record_scenario(std::path::Path::new(scenario), text)
+        .expect("metadata");
+    let ns = |t: f64| (t * 1e9).round() as u64;
+    let state_t = hexa_log::Channel::new(&vehicle, hexa_bus::topics::STATE);
+    let command_t = hexa_log::Channel::new(&vehicle, hexa_bus::topics::COMMAND);
+    for s in &log.state {
+        rec.record(&state_t, s, ns(s.stamp_s)).expect("state");
+    }
+    for c in &log.command {
+        let mut c = *c;
+        edit(&mut c);
+        rec.record(&command_t, &c, ns(c.stamp_s)).expect("command");
+    }
+    if garbage {
+        let channel = hexa_log::EncodedChannel {
+            topic: command_t.name(),
+            schema_name: "unused",
+            schema_encoding: "jsonschema",
+            schema: b"{}",
+            message_encoding: "json",
+        };
+        rec.record_encoded(&channel, b"not json", 0, 0)
+            .expect("garbage");
+    }
+    rec.finish().expect("finish");
+}
+
+/// `hexa sysid` with `args`: success, stdout, stderr.
+fn sysid(args: &[&std::ffi::OsStr]) -> (bool, String, String) {
+    let out = hexa().arg("sysid").args(args).output().expect("runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn sysid_fits_an_excitation_log_and_refuses_one_whose_command_channel_is_held() {
+    let dir = tmp("sysid-excitation");
+    let good = excitation_log(&dir.join("excite"));
+    let model = dir.join("id.toml");
+    let (ok, stdout, stderr) = sysid(&[
+        good.as_os_str(),
+        "--method".as_ref(),
+        "dmdc".as_ref(),
+        "--out".as_ref(),
+        model.as_os_str(),
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("8 of 8 singular values above the noise threshold"),
+        "{stdout}"
+    );
+    assert!(model.exists());
+
+    // The same flight with μ_n,ref held at 0 in every command (the states as flown).
+    let log = hexa_log::read_log(&good).expect("log");
+    let held = dir.join("held.mcap");
+    rewrite_log(&log, &held, |c| c.u[2] = 0.0, false);
+    let refused = dir.join("refused.toml");
+    let (ok, stdout, stderr) = sysid(&[held.as_os_str(), "--out".as_ref(), refused.as_os_str()]);
+    assert!(!ok, "{stdout}\n{stderr}");
+    for needle in [
+        "held.mcap",
+        "command channel u[2] (μ_n,ref) is not excited",
+        "σ = 0 m/s",
+        "0.00 % of its bound 1 m/s",
+        "--allow-poor-excitation",
+    ] {
+        assert!(stderr.contains(needle), "{needle}: {stderr}");
+    }
+    assert!(!refused.exists(), "no model is written");
+    // Told to, it fits with a warning.
+    let (ok, stdout, stderr) = sysid(&[
+        held.as_os_str(),
+        "--method".as_ref(),
+        "dmdc".as_ref(),
+        "--allow-poor-excitation".as_ref(),
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("warning") && stderr.contains("u[2] (μ_n,ref)"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn sysid_refuses_a_truncated_log_unless_allowed() {
+    let dir = tmp("sysid-truncated");
+    let good = excitation_log(&dir.join("excite"));
+    let bytes = std::fs::read(&good).expect("log");
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("cut copy");
+    let model = dir.join("id.toml");
+    let (ok, stdout, stderr) = sysid(&[cut.as_os_str(), "--out".as_ref(), model.as_os_str()]);
+    assert!(!ok, "{stdout}\n{stderr}");
+    for needle in [
+        "cut.mcap",
+        "is truncated",
+        "hexa log recover",
+        "--allow-truncated",
+    ] {
+        assert!(stderr.contains(needle), "{needle}: {stderr}");
+    }
+    assert!(!model.exists(), "no model is written");
+    // A truncated validation log is refused the same way.
+    let (ok, _, stderr) = sysid(&[good.as_os_str(), "--validate".as_ref(), cut.as_os_str()]);
+    assert!(
+        !ok && stderr.contains("cut.mcap") && stderr.contains("is truncated"),
+        "{stderr}"
+    );
+    // Told to, it fits the readable first half with a warning.
+    let (ok, stdout, stderr) = sysid(&[
+        cut.as_os_str(),
+        "--method".as_ref(),
+        "dmdc".as_ref(),
+        "--allow-truncated".as_ref(),
+        "--out".as_ref(),
+        model.as_os_str(),
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("warning") && stderr.contains("is truncated"),
+        "{stderr}"
+    );
+    let samples: usize = stdout
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("data ")?
+                .split(": ")
+                .nth(1)?
+                .split(' ')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .expect("the data line");
+    assert!(samples > 100 && samples < 1000, "{samples}: {stdout}");
+    assert!(model.exists(), "{stdout}");
+}
+
+#[test]
+fn sysid_refuses_a_log_with_unreadable_messages_unless_allowed() {
+    let dir = tmp("sysid-unreadable");
+    let good = excitation_log(&dir.join("excite"));
+    let log = hexa_log::read_log(&good).expect("log");
+    let damaged = dir.join("damaged.mcap");
+    rewrite_log(&log, &damaged, |_| {}, true);
+    let (ok, stdout, stderr) = sysid(&[damaged.as_os_str(), "--method".as_ref(), "dmdc".as_ref()]);
+    assert!(!ok, "{stdout}\n{stderr}");
+    for needle in [
+        "damaged.mcap",
+        "is damaged: 1 of its",
+        "unreadable",
+        "--allow-truncated",
+    ] {
+        assert!(stderr.contains(needle), "{needle}: {stderr}");
+    }
+    let (ok, stdout, stderr) = sysid(&[
+        damaged.as_os_str(),
+        "--method".as_ref(),
+        "dmdc".as_ref(),
+        "--allow-truncated".as_ref(),
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stderr.contains("warning"), "{stderr}");
+}

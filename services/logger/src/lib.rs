@@ -16,7 +16,6 @@ use hexa_log::{Channel, Recorder};
 use hexa_msgs::{HealthState, Message, ServiceKind, Topic, TopicName, TopicVisitor};
 use hexa_scene::{SceneRecorder, SceneSettings};
 use hexa_service::{BusArgs, Heartbeat, StopFlag};
-use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -170,18 +169,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The MCAP magic a finished file ends with.
-const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
-
-/// True when `path` exists and does not end with the MCAP footer magic (a logger was killed
-/// while writing it).
+/// True when `path` exists and is not a finished log (a logger was killed while writing it:
+/// its file closes at its last flush without a summary).
 fn is_unfinished_log(path: &Path) -> bool {
-    let Ok(mut f) = std::fs::File::open(path) else {
-        return false;
-    };
-    let mut tail = [0u8; 8];
-    let ended = f.seek(SeekFrom::End(-8)).is_ok() && f.read_exact(&mut tail).is_ok();
-    !(ended && &tail == MCAP_MAGIC)
+    path.exists() && !hexa_log::is_finished(path)
 }
 
 /// `out`, or beside it the first free `<stem>-<n>.<ext>` when `out` is a killed logger's

@@ -82,6 +82,7 @@ impl IoxContext {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
             .map_err(|e| BusError::iox("creating the node", e))?;
+        restrict_node_counter(config);
         Ok(Self {
             node: Arc::new(node),
             vehicle: vehicle.clone(),
@@ -302,4 +303,31 @@ pub fn list_nodes(config: &iceoryx2::config::Config) -> Result<(usize, usize), B
     })
     .map_err(|e| BusError::iox("listing nodes", e))?;
     Ok((alive, dead))
+}
+
+/// iceoryx2 keeps a domain's node counter in a file of its root path
+/// (`<prefix>node.<version>.global_mgmt` in `/dev/shm`) that it creates writable by every user,
+/// so that any user's processes can create nodes in the domain. Every hexa service of a
+/// domain runs as one user, so the file is closed to the others (mode 0600) by whichever
+/// service owns it: a stranger could otherwise reset the counter and make node creation fail
+/// (`UnableToGenerateUniqueNodeId`). Best effort: a file this user does not own is left alone.
+fn restrict_node_counter(config: &iceoryx2::config::Config) {
+    use std::os::unix::fs::PermissionsExt;
+    let root = std::path::PathBuf::from(config.global.root_path().to_string());
+    let prefix = config.global.prefix.to_string();
+    let Ok(entries) = std::fs::read_dir(&root) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+            let path = entry.path();
+            let open_to_others =
+                std::fs::metadata(&path).is_ok_and(|m| m.permissions().mode() & 0o077 != 0);
+            if open_to_others {
+                let _ = std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600));
+            }
+        }
+    }
 }

@@ -77,6 +77,25 @@ pub fn read_run_logs(path: &Path) -> Result<Log, LogError> {
     Ok(log)
 }
 
+/// True when the file at `path` is a finished log: it ends with a footer that points to a
+/// summary. False for a missing file, a killed writer's (its footer has no summary) and a cut
+/// one. Reads only the file's last bytes.
+pub fn is_finished(path: &Path) -> bool {
+    use std::io::{Read, Seek, SeekFrom};
+    // Footer record: opcode, length (u64), summary_start (u64), summary_offset_start (u64),
+    // summary_crc (u32); then the magic.
+    const TAIL: usize = 1 + 8 + 20 + 8;
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut tail = [0u8; TAIL];
+    if f.seek(SeekFrom::End(-(TAIL as i64))).is_err() || f.read_exact(&mut tail).is_err() {
+        return false;
+    }
+    let summary_start = u64::from_le_bytes(tail[9..17].try_into().expect("8 bytes"));
+    tail[0] == mcap::records::op::FOOTER && &tail[TAIL - 8..] == mcap::MAGIC && summary_start != 0
+}
+
 /// Reads every whole message of the log at `path`.
 pub fn read_log(path: &Path) -> Result<Log, LogError> {
     let bytes = std::fs::read(path).map_err(|source| LogError::Io {

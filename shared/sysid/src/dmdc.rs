@@ -124,7 +124,7 @@ fn dmd_solve(target: &DMatrix<f64>, omega: &DMatrix<f64>, rank: usize) -> DMatri
 }
 
 /// The SVD of `Ω` with singular values in descending order.
-fn sorted_svd(omega: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, DMatrix<f64>) {
+pub(crate) fn sorted_svd(omega: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, DMatrix<f64>) {
     let svd = omega.clone().svd(true, true);
     let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
         unreachable!("the SVD was asked for both singular-vector sets")
@@ -137,7 +137,10 @@ fn sorted_svd(omega: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, DMatrix<f64>) {
     (u, s, vt)
 }
 
-fn stack(rows: &[&[nalgebra::Vector4<f64>]], range: std::ops::Range<usize>) -> DMatrix<f64> {
+pub(crate) fn stack(
+    rows: &[&[nalgebra::Vector4<f64>]],
+    range: std::ops::Range<usize>,
+) -> DMatrix<f64> {
     let m = range.len();
     let mut out = DMatrix::zeros(4 * rows.len(), m);
     for (g, sig) in rows.iter().enumerate() {
@@ -150,8 +153,9 @@ fn stack(rows: &[&[nalgebra::Vector4<f64>]], range: std::ops::Range<usize>) -> D
     out
 }
 
-/// Noise standard deviation on `μ` from the full-rank one-step residual of the discrete fit.
-fn noise_estimate(data: &Dataset) -> f64 {
+/// Noise variance on each velocity channel `μ_i` from the full-rank one-step residual of the
+/// discrete fit, `‖R_i‖²/(m (1 + ‖A_d,i‖²))`.
+pub(crate) fn noise_variances(data: &Dataset) -> [f64; 4] {
     let n = data.len();
     let target = stack(&[&data.mu], 1..n);
     let omega = stack(&[&data.mu, &data.u], 0..n - 1);
@@ -160,10 +164,19 @@ fn noise_estimate(data: &Dataset) -> f64 {
     let phi = dmd_solve(&target, &omega, full);
     let resid = &target - &phi * &omega;
     let m = (n - 1) as f64;
-    let mut acc = 0.0;
-    for i in 0..4 {
+    let mut out = [0.0; 4];
+    for (i, v) in out.iter_mut().enumerate() {
         let ad_row: f64 = (0..4).map(|j| phi[(i, j)].powi(2)).sum();
-        acc += resid.row(i).norm_squared() / (m * (1.0 + ad_row));
+        *v = resid.row(i).norm_squared() / (m * (1.0 + ad_row));
+    }
+    out
+}
+
+/// Noise standard deviation on `μ`, pooled over the channels of [`noise_variances`].
+pub(crate) fn noise_estimate(data: &Dataset) -> f64 {
+    let mut acc = 0.0;
+    for v in noise_variances(data) {
+        acc += v;
     }
     (acc / 4.0).sqrt()
 }

@@ -15,6 +15,10 @@
 //!   measured velocities, `ISE_i = Σ (μ_i − μ̂_i)² Δt` (the paper's Fig. 6).
 //! * Excitation ([`Excitation`]): multisine or PRBS per channel within the input bounds and rate
 //!   limits, with a weak position hold.
+//! * Excitation check ([`check_excitation`]), before fitting: every command channel must vary
+//!   beyond the velocity noise, and `Ω = [μ; u]` must have full numerical rank, a condition
+//!   number below `ε^{−½}` and every singular value above the noise threshold; a failure names
+//!   the channel.
 //!
 //! Pure numerics: no files, no transport; `hexa sysid` reads logs and writes model files.
 
@@ -24,6 +28,7 @@ mod data;
 pub mod dmdc;
 pub mod el;
 pub mod excitation;
+pub mod excitation_check;
 pub mod filter;
 pub mod logm;
 pub mod rank;
@@ -33,6 +38,10 @@ pub use data::{CSV_COLUMNS, Dataset};
 pub use dmdc::{Derivative, DmdcFit, DmdcOptions, dead_time_scan, identify_dmdc};
 pub use el::{ElFit, ElOptions, ElParam, Identifiability, ZetaBound, identify_el};
 pub use excitation::{Excitation, ExcitationSpec, InputLimits, SignalKind};
+pub use excitation_check::{
+    ChannelExcitation, ExcitationError, ExcitationOptions, ExcitationReport, check_excitation,
+    excitation_report,
+};
 pub use rank::RankSelection;
 pub use validate::{Validation, simulate, validate};
 
