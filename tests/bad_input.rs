@@ -500,3 +500,140 @@ fn out_of_envelope_commands_are_refused_or_bounded_counted_and_never_exceed_the_
         "the plant stays finite"
     );
 }
+
+#[test]
+fn bridge_counters_survive_its_sigkill_in_the_log_and_the_report() {
+    let domain = unique("brkill");
+    let ep = format!("tcp/127.0.0.1:{}", free_port().expect("port"));
+    let dir = hexa_tests::stack::tmp_dir("brkill");
+    let log = dir.join("log.mcap");
+    let scenario = paper_sim().display().to_string();
+    let mut logger = hexa(
+        "logger",
+        &[
+            "logger",
+            "--out",
+            log.to_str().expect("path"),
+            "--scenario",
+            &scenario,
+            "--domain",
+            &domain,
+            "--flush-s",
+            "0.2",
+        ],
+    );
+    logger.wait_line("ready", GUARD).expect("logger ready");
+    let mut bridge = hexa(
+        "bridge",
+        &[
+            "bridge",
+            "--node",
+            &unique("brk"),
+            "--from-zenoh",
+            "command",
+            "--scenario",
+            &scenario,
+            "--domain",
+            &domain,
+            "--listen",
+            &ep,
+        ],
+    );
+    bridge.wait_line("ready", GUARD).expect("bridge ready");
+    // A plant flies meanwhile, so the log holds a flight to report on.
+    let mut plant = service("plant-sim", &["--domain", &domain, "--speed", "4"]);
+    let rogue = rogue_session(&ep);
+    std::thread::sleep(Duration::from_millis(800));
+    let command = |seq: u64, u: [f64; 4]| VelocityCommand {
+        stamp_s: 0.1 * seq as f64,
+        wall_ns: wall_ns(),
+        seq,
+        state_seq: seq,
+        state_wall_ns: 0,
+        u,
+        mode: CommandMode::Tracking.code(),
+        source: 5,
+    };
+    let mut malformed = 0u64;
+    for (_, bytes) in bad_payloads(&command(0, [0.1; 4])) {
+        put(&rogue, "hexa/hexa1/command", bytes);
+        malformed += 1;
+    }
+    for seq in 0..5 {
+        put(
+            &rogue,
+            "hexa/hexa1/command",
+            encode(&command(seq, [0.1, 0.0, 0.0, 0.0])),
+        );
+    }
+    for seq in 5..8 {
+        put(
+            &rogue,
+            "hexa/hexa1/command",
+            encode(&command(seq, [1e300, 0.0, 0.0, 0.0])),
+        );
+    }
+    // Two heartbeats later (one per second), SIGKILL: no chance to print its counters.
+    std::thread::sleep(Duration::from_millis(2500));
+    let _ = std::process::Command::new("kill")
+        .args(["-KILL", &bridge.pid().to_string()])
+        .status();
+    let _ = bridge.wait();
+    std::thread::sleep(Duration::from_millis(500));
+    for p in [&plant, &logger] {
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &p.pid().to_string()])
+            .status();
+    }
+    while plant.next_line(Duration::from_secs(5)).is_some() {}
+    assert!(plant.wait().expect("plant exits").success());
+    assert!(logger.wait().expect("logger exits").success());
+    let recorded = hexa_log::read_log(&log).expect("the log");
+    let last = recorded
+        .health
+        .iter()
+        .rfind(|h| h.service() == Ok(ServiceKind::Bridge))
+        .copied()
+        .expect("the bridge's heartbeat is in the log");
+    eprintln!(
+        "FIGURE bridge-counters: {malformed} malformed sent, counted {}; 5 valid forwarded \
+         (published {}), 3 beyond the envelope refused {}; received {}",
+        last.malformed, last.published, last.refused, last.received
+    );
+    assert_eq!(last.malformed, malformed);
+    assert_eq!((last.published, last.refused, last.received), (5, 3, 8));
+    assert_eq!(
+        recorded.command.len(),
+        5,
+        "only the valid commands were forwarded"
+    );
+    // And the report's services table shows them.
+    let report = dir.join("report");
+    let out = std::process::Command::new(hexa_tests::hexa_exe())
+        .arg("report")
+        .arg(&log)
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .expect("hexa report");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(report.join("report.md")).expect("report.md");
+    let plant_row = recorded
+        .health
+        .iter()
+        .rfind(|h| h.service() == Ok(ServiceKind::PlantSim))
+        .map(|h| format!("| PlantSim | {} |", h.pid))
+        .expect("the plant's heartbeat");
+    assert!(
+        text.contains(&format!(
+            "| Bridge | {} | Ok | 8 | {malformed} | 0 | 5 | 3 |",
+            last.pid
+        )),
+        "the report's services table has the bridge's counters: {text}"
+    );
+    assert!(text.contains(&plant_row), "and the plant's: {text}");
+}

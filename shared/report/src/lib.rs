@@ -28,6 +28,7 @@ mod markdown;
 mod metrics;
 mod render;
 mod run;
+mod services;
 
 pub use error::ReportError;
 pub use export::{columns, export_csv};

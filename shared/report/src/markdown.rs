@@ -138,6 +138,12 @@ pub fn write_report(run: &Run, dir: &Path) -> Result<Vec<PathBuf>, ReportError> 
         "\nTracking is measured from t = {} s; clearance and violations over the whole run, on the true state at every plant substep.",
         run.spec.run.metrics_from_s
     );
+    if !run.health.is_empty() {
+        md.push_str(
+            "\n## Services\n\nThe last heartbeat of each service process: what its subscriptions received, refused as malformed and missed (gaps, per publisher), what it published, and the vehicle's command gate (refused values, clamped commands, commands from a source not in control).\n\n",
+        );
+        md.push_str(&crate::services::services_table(&run.health));
+    }
     figure_section(&mut md);
     let path = dir.join("report.md");
     write(&path, &md)?;

@@ -95,6 +95,8 @@ pub struct Run {
     pub counts: std::collections::BTreeMap<String, u64>,
     /// The log ended without its summary (the writer was killed).
     pub truncated: bool,
+    /// Every service's heartbeats (their counters, for the services table).
+    pub health: Vec<hexa_msgs::Health>,
 }
 
 impl Run {
@@ -184,6 +186,7 @@ impl Run {
             obstacles,
             counts: log.counts.clone(),
             truncated: !log.complete,
+            health: log.health.clone(),
         }
     }
 
