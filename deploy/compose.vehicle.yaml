@@ -106,10 +106,11 @@ services:
   router:
     <<: *service
     init: true
-    # The audit trail on stderr (`docker logs`): refused handshakes (WARN), identities that
-    # match no ACL subject, and each message the ACL denies.
+    # The audit trail on stderr (`docker logs`): refused handshakes (WARN) and identities that
+    # match no ACL subject (INFO). Each ACL decision is at TRACE, allowed ones included (a
+    # line per message routed): raise that target to `trace` only while investigating.
     environment:
-      RUST_LOG: "warn,zenoh::net::routing::interceptor::access_control=trace"
+      RUST_LOG: "warn,zenoh::net::routing::interceptor::access_control=info"
     command: ["bus", "router", "--listen", "quic/0.0.0.0:7447",
               "--zenoh-config", "/etc/hexa/zenoh/router.json5"]
     volumes: ["${HEXA_CERTS}/router:/etc/hexa/certs:ro"]

@@ -3,16 +3,18 @@
 //! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: five containers over iceoryx2
 //!   around the shared-memory holder, the live viewer among them (a Foxglove WebSocket client
 //!   receives the state and the scene).
-//! * `one_host_compose_restarts_a_crashed_logger_and_controller` — the same file; the logger's
-//!   and then the controller's process killed mid-flight: Docker restarts each into the same
-//!   shared memory, the new logger file holds every topic, the new controller commands again.
+//! * `one_host_compose_restarts_each_crashed_service` — the same file; the processes of the
+//!   logger, the controller, obstacle-gen and the viewer killed in turn mid-flight: Docker
+//!   restarts each into the same shared memory, the new logger file holds every topic, the new
+//!   controller commands again.
 //! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
 //!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
 //!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL.
 //! * `split_partition_and_rogues` — rogue containers without a certificate and with a valid
-//!   certificate of the wrong identity, then the ground network cut for 5 s, then the ground
-//!   logger's and the controller's processes killed (restarted by Docker, as on one host).
+//!   certificate of the wrong identity, then the ground network cut for 5 s, then the processes
+//!   of the ground logger, the controller, the router and both bridges killed in turn
+//!   (restarted by Docker; the vehicle hovers and resumes each time).
 //!
 //! Each flight is the whole `paper-sim` scenario (100 s) in real time; its log must show zero
 //! safety violations and a tracking RMSE within 15 % of the lockstep figure of the same
@@ -324,31 +326,42 @@ fn rogues(d: &Deployment) {
     );
 }
 
-/// When the logger and then the controller were killed, and when each ran again (wall ns).
-#[derive(Debug, Clone, Copy)]
-struct Crashes {
-    logger: (u64, u64),
-    controller: (u64, u64),
+/// Services killed in turn: each one's name, when it was killed and when it ran again (wall
+/// ns).
+#[derive(Debug, Clone)]
+struct Crashes(Vec<(&'static str, u64, u64)>);
+
+impl Crashes {
+    fn of(&self, service: &str) -> (u64, u64) {
+        self.0
+            .iter()
+            .find(|(s, _, _)| *s == service)
+            .map(|&(_, k, b)| (k, b))
+            .unwrap_or_else(|| panic!("{service} was not crashed"))
+    }
+
+    fn names(&self) -> Vec<&'static str> {
+        self.0.iter().map(|(s, _, _)| *s).collect()
+    }
 }
 
-/// Kills the logger's process, waits for Docker to restart it, flies on, then the same for the
-/// controller.
-fn crash_logger_then_controller(d: &Deployment) -> Crashes {
-    let logger_ns = d.crash("logger");
-    let logger_back = d.wait_restarted("logger", 1, Duration::from_secs(60));
-    std::thread::sleep(Duration::from_secs(8));
-    let controller_ns = d.crash("controller");
-    let controller_back = d.wait_restarted("controller", 1, Duration::from_secs(60));
-    Crashes {
-        logger: (logger_ns, logger_back),
-        controller: (controller_ns, controller_back),
+/// Kills each service's process in turn (the logger first, then the controller, then the
+/// others), waiting each time for Docker to restart it and the flight to go on for a while.
+fn crash_in_turn(d: &Deployment, services: &[&'static str]) -> Crashes {
+    let mut out = Vec::new();
+    for &service in services {
+        let killed = d.crash(service);
+        let back = d.wait_restarted(service, 1, Duration::from_secs(60));
+        out.push((service, killed, back));
+        std::thread::sleep(Duration::from_secs(7));
     }
+    Crashes(out)
 }
 
 /// The logs after the crashes: the killed logger's file reads to its last flush, the new one
 /// holds every topic and is complete, the restarted controller (a new command source) commands
 /// again, and the whole flight keeps out of every sphere.
-fn check_restarts(log: &Path, name: &str, crashes: Crashes) {
+fn check_restarts(log: &Path, name: &str, crashes: &Crashes) {
     let first = hexa_log::read_log(log).expect("the killed logger's file");
     assert!(
         !first.complete,
@@ -377,31 +390,39 @@ fn check_restarts(log: &Path, name: &str, crashes: Crashes) {
         "{name}: the new file holds every topic: {topics:?}"
     );
     let all = hexa_log::read_run_logs(log).expect("both files");
+    // Simulated time at wall time `ns`: the first true state published at or after it, and
+    // (for a kill, after which the ground may hear nothing for a while) the last one before.
     let at = |ns: u64| {
         all.true_state
             .iter()
             .find(|s| s.wall_ns >= ns)
             .map_or(f64::NAN, |s| s.stamp_s)
     };
+    let before = |ns: u64| {
+        all.true_state
+            .iter()
+            .rfind(|s| s.wall_ns <= ns)
+            .map_or(f64::NAN, |s| s.stamp_s)
+    };
     let old_source = all
         .command
         .iter()
-        .rfind(|c| c.wall_ns < crashes.controller.0)
+        .rfind(|c| c.wall_ns < crashes.of("controller").0)
         .expect("commands before the crash")
         .source;
     let resumed = all
         .command
         .iter()
-        .find(|c| c.wall_ns > crashes.controller.0 && c.source != old_source)
+        .find(|c| c.wall_ns > crashes.of("controller").0 && c.source != old_source)
         .expect("the restarted controller commands again");
-    let crash_s = at(crashes.controller.0);
-    let back_s = at(crashes.controller.1);
+    let crash_s = before(crashes.of("controller").0);
+    let back_s = at(crashes.of("controller").1);
     let scenario = hexa_scenario::Scenario::load(&paper_sim()).expect("scenario");
     let m = hexa_report::metrics_from_log(&scenario.spec, &all);
     eprintln!(
         "figure {name} restarts: logger killed at t = {:.2} s, running again at {:.2} s ({} + {}          messages in the two files); controller killed at t = {crash_s:.2} s, running again at          {back_s:.2} s, first command of its new source ({:#010x}) stamped {:.2} s: tracking          resumed {:.2} s after the kill; violations {}, min clearance {:?} m, rmse {:.4} m",
-        at(crashes.logger.0),
-        at(crashes.logger.1),
+        before(crashes.of("logger").0),
+        at(crashes.of("logger").1),
         first.counts.values().sum::<u64>(),
         second.counts.values().sum::<u64>(),
         resumed.source,
@@ -411,6 +432,29 @@ fn check_restarts(log: &Path, name: &str, crashes: Crashes) {
         m.min_clearance_m,
         m.rmse_pos_m
     );
+    // Every other crash: the vehicle is commanded again once the service is back.
+    for (service, killed, back) in &crashes.0 {
+        if matches!(*service, "logger" | "controller") {
+            continue;
+        }
+        let next = all
+            .command
+            .iter()
+            .find(|c| c.wall_ns > *back)
+            .unwrap_or_else(|| panic!("{name}: commands after {service} came back"));
+        eprintln!(
+            "figure {name} restart of {service}: killed at t = {:.2} s, running again at {:.2} s, next command stamped {:.2} s ({:.2} s after the kill)",
+            before(*killed),
+            at(*back),
+            next.stamp_s,
+            next.stamp_s - before(*killed)
+        );
+        assert!(
+            next.stamp_s - before(*killed) <= 15.0,
+            "{name}: commands {:.2} s after {service} was killed",
+            next.stamp_s - before(*killed)
+        );
+    }
     assert_eq!(m.safety_violations, 0, "{name}: safety violations");
     assert!(
         resumed.stamp_s - crash_s <= 10.0,
@@ -420,18 +464,45 @@ fn check_restarts(log: &Path, name: &str, crashes: Crashes) {
 }
 
 #[test]
-fn one_host_compose_restarts_a_crashed_logger_and_controller() {
+fn one_host_compose_restarts_each_crashed_service() {
     if !docker_ready() {
         return;
     }
     let mut d = Deployment::new("crash", "compose.yaml", None);
     d.up();
     std::thread::sleep(Duration::from_secs(15));
-    let crashes = crash_logger_then_controller(&d);
+    let crashes = crash_in_turn(&d, &["logger", "controller", "obstacle-gen", "viewer"]);
     let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
     assert_eq!(plant, 0, "plant-sim exit code");
-    d.down_after_crashes(6, &["logger", "controller"]);
-    check_restarts(&d.log("log.mcap"), "one-host", crashes);
+    d.down_after_crashes(6, &crashes.names());
+    check_restarts(&d.log("log.mcap"), "one-host", &crashes);
+}
+
+/// The router's log (saved by `down`) names the rogue without a certificate (a refused
+/// handshake) and the rogue identity (no ACL subject).
+fn audit_trail(d: &Deployment) {
+    let log = std::fs::read_to_string(d.dir.join("compose.log")).expect("the compose log");
+    let router: Vec<&str> = log.lines().filter(|l| l.contains("router_1")).collect();
+    let refused = router
+        .iter()
+        .filter(|l| l.contains("acceptor failed") || l.contains("certificate"))
+        .count();
+    let unknown = router
+        .iter()
+        .filter(|l| l.contains("did not match any configured ACL subject"))
+        .count();
+    eprintln!(
+        "figure router audit: {} lines; refused handshakes {refused}; identities without a subject {unknown}",
+        router.len()
+    );
+    assert!(
+        refused > 0,
+        "the router logs refused handshakes: {router:?}"
+    );
+    assert!(
+        unknown > 0,
+        "the router logs identities without an ACL subject: {router:?}"
+    );
 }
 
 #[test]
@@ -460,11 +531,21 @@ fn split_partition_and_rogues() {
         states.iter().all(|(_, s, _)| s == "running"),
         "after the partition every container runs: {states:?}"
     );
-    let crashes = crash_logger_then_controller(&d);
+    let crashes = crash_in_turn(
+        &d,
+        &[
+            "logger",
+            "controller",
+            "router",
+            "air-bridge",
+            "ground-bridge",
+        ],
+    );
     let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
     assert_eq!(plant, 0, "plant-sim exit code");
-    d.down_after_crashes(11, &["logger", "controller"]);
-    check_restarts(&d.log("ground.mcap"), "split", crashes);
+    d.down_after_crashes(11, &crashes.names());
+    check_restarts(&d.log("ground.mcap"), "split", &crashes);
+    audit_trail(&d);
 
     // What the vehicle saw (the onboard recorder).
     let air = hexa_log::read_log(&d.log("air.mcap")).expect("air log");
