@@ -174,6 +174,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             node: "vehicle-link-setpoints".into(),
             watchdog: Duration::from_secs_f64(args.command_timeout_s),
             rate_hz: args.setpoint_rate_hz,
+            input_max: scenario.spec.controller.nmpc.input_max,
         };
         let (tx, status, counts, stop) = (
             tx.clone(),
@@ -333,6 +334,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             |h| {
                 h.vehicle_mode = mode.code();
                 h.vehicle_armed = u32::from(st.armed);
+                h.command_sources = counts.gate.sources;
+                h.refused = counts.gate.refused;
+                h.clamped = counts.gate.clamped;
+                h.foreign = counts.gate.foreign;
             },
         )?;
     }

@@ -5,8 +5,12 @@
 //! A command older than the watchdog time `T` (or a `Hover` command) becomes zero velocity; after
 //! `2 T` without a command nothing is sent, so the autopilot's own offboard-loss failsafe takes
 //! over (PX4 `COM_OF_LOSS_T`, ArduPilot `GUID_TIMEOUT`). Nothing is sent while the autopilot is
-//! unknown, silent or disarmed. A command that is not finite or beyond the sanity bounds is
-//! counted and dropped: NaN never reaches the autopilot.
+//! unknown, silent or disarmed. Commands pass the vehicle's command gate
+//! (`hexa_service::CommandGate`) first: one source at a time (another is refused and counted
+//! foreign until the one in control has been silent for `T`), a value that is not finite or
+//! beyond twice the scenario's input bounds is refused, and the rest is clamped to the bounds.
+//! The gate does not ramp: the autopilot applies its own acceleration limits. NaN never
+//! reaches the autopilot.
 
 use crate::status::Status;
 use hexa_bus::{Bus, BusConfig, LinkStats, topics};
@@ -14,13 +18,9 @@ use hexa_mavlink::LinkSender;
 use hexa_mavlink::frames::setpoint_from_command;
 use hexa_mavlink::messages::body_velocity_setpoint;
 use hexa_msgs::{CommandMode, VelocityCommand};
-use hexa_service::StopFlag;
+use hexa_service::{CommandEnvelope, CommandGate, GateCounts, StopFlag, Verdict};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-
-/// Largest speed on any axis \[m/s\] and yaw rate \[rad/s\] passed on; beyond is refused.
-const SANE_SPEED: f64 = 30.0;
-const SANE_YAW_RATE: f64 = 10.0;
 
 /// What to stream now.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,27 +39,45 @@ pub struct Policy {
     /// The watchdog time `T`.
     pub watchdog: Duration,
     newest: Option<(Instant, [f64; 4], u32, bool)>,
+    gate: CommandGate,
+    start: Instant,
 }
 
 impl Policy {
-    /// A policy with watchdog time `watchdog`.
-    pub fn new(watchdog: Duration) -> Self {
+    /// A policy with watchdog time `watchdog`, for a vehicle whose commands are bounded by
+    /// `input_max` (`|u_i| ≤ input_max_i`).
+    pub fn new(watchdog: Duration, input_max: [f64; 4]) -> Self {
+        let envelope = CommandEnvelope {
+            input_max,
+            // No ramp here: the autopilot limits its own accelerations.
+            rate_max: [f64::INFINITY; 4],
+        };
         Self {
             watchdog,
             newest: None,
+            gate: CommandGate::new(envelope, watchdog.as_secs_f64()),
+            start: Instant::now(),
         }
     }
 
     /// Takes a command received at `at`: `u` (or hover) answering autopilot time `echo_ms`.
-    /// `false` when it is refused (not finite, beyond the sanity bounds, unknown mode).
+    /// `false` when the gate refuses it (another source, not finite, beyond the envelope,
+    /// unknown mode).
     pub fn offer(&mut self, at: Instant, c: &VelocityCommand, echo_ms: u32) -> bool {
-        let sane = c.u[..3].iter().all(|v| v.abs() <= SANE_SPEED) && c.u[3].abs() <= SANE_YAW_RATE;
-        let Ok(mode) = c.mode() else { return false };
-        if !(c.is_finite() && sane) {
-            return false;
+        let now_s = at.saturating_duration_since(self.start).as_secs_f64();
+        match self.gate.offer(c, now_s) {
+            Verdict::Accepted { u, .. } => {
+                let hover = c.mode().is_ok_and(|m| m == CommandMode::Hover);
+                self.newest = Some((at, u, echo_ms, hover));
+                true
+            }
+            Verdict::Refused(_) => false,
         }
-        self.newest = Some((at, c.u, echo_ms, mode == CommandMode::Hover));
-        true
+    }
+
+    /// What the gate did so far.
+    pub fn gate_counts(&self) -> GateCounts {
+        self.gate.counts()
     }
 
     /// What to send at `now`.
@@ -85,8 +103,10 @@ impl Policy {
 pub struct StreamCounts {
     /// The command subscription's counters.
     pub commands: LinkStats,
-    /// Commands refused.
+    /// Commands refused (for their values, or from a source not in control).
     pub refused: u64,
+    /// The command gate's counts.
+    pub gate: GateCounts,
     /// Setpoints sent.
     pub sent: u64,
     /// Zero-velocity setpoints among them.
@@ -104,6 +124,8 @@ pub struct StreamConfig {
     pub watchdog: Duration,
     /// Keep-alive rate \[Hz\].
     pub rate_hz: f64,
+    /// The vehicle's command bounds (the scenario's input limits).
+    pub input_max: [f64; 4],
 }
 
 /// Streams setpoints until `stop`; its own bus node subscribes to `command`.
@@ -116,7 +138,7 @@ pub fn stream(
 ) -> anyhow::Result<()> {
     let bus = Bus::open(&config.bus, &config.node)?;
     let mut commands = bus.subscriber(topics::COMMAND)?;
-    let mut policy = Policy::new(config.watchdog);
+    let mut policy = Policy::new(config.watchdog, config.input_max);
     let period = Duration::from_secs_f64(1.0 / config.rate_hz);
     let mut last_sent = Instant::now();
     let mut local = StreamCounts::default();
@@ -163,6 +185,7 @@ pub fn stream(
             last_sent = Instant::now();
         }
         local.commands = commands.stats().clone();
+        local.gate = policy.gate_counts();
         *counts.lock().unwrap_or_else(|e| e.into_inner()) = local.clone();
     }
     Ok(())
@@ -171,6 +194,8 @@ pub fn stream(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const BOUNDS: [f64; 4] = [1.0, 1.0, 1.0, 1.5];
 
     fn command(u: [f64; 4], mode: CommandMode) -> VelocityCommand {
         VelocityCommand {
@@ -189,7 +214,7 @@ mod tests {
     fn a_stale_command_becomes_zero_then_silence() {
         let t0 = Instant::now();
         let w = Duration::from_millis(300);
-        let mut p = Policy::new(w);
+        let mut p = Policy::new(w, BOUNDS);
         assert_eq!(
             p.decide(t0),
             Decision::Silent,
@@ -209,7 +234,7 @@ mod tests {
     #[test]
     fn nan_and_absurd_commands_are_refused_and_the_last_good_one_stays() {
         let t0 = Instant::now();
-        let mut p = Policy::new(Duration::from_millis(300));
+        let mut p = Policy::new(Duration::from_millis(300), BOUNDS);
         assert!(p.offer(t0, &command([0.5, 0.0, 0.0, 0.0], CommandMode::Tracking), 1));
         assert!(!p.offer(
             t0,
@@ -221,5 +246,27 @@ mod tests {
         bad_mode.mode = 99;
         assert!(!p.offer(t0, &bad_mode, 4));
         assert_eq!(p.decide(t0), Decision::Command([0.5, 0.0, 0.0, 0.0], 1));
+        // Beyond the bound but plausible: clamped, not ramped.
+        assert!(p.offer(t0, &command([1.6, 0.0, 0.0, 0.0], CommandMode::Tracking), 5));
+        assert_eq!(p.decide(t0), Decision::Command([1.0, 0.0, 0.0, 0.0], 5));
+        assert_eq!(p.gate_counts().refused, 3);
+    }
+
+    #[test]
+    fn a_second_source_is_refused_while_the_first_commands() {
+        let t0 = Instant::now();
+        let w = Duration::from_millis(300);
+        let mut p = Policy::new(w, BOUNDS);
+        assert!(p.offer(t0, &command([0.5, 0.0, 0.0, 0.0], CommandMode::Tracking), 1));
+        let mut other = command([-0.5, 0.0, 0.0, 0.0], CommandMode::Tracking);
+        other.source = 9;
+        assert!(!p.offer(t0 + w / 3, &other, 2));
+        assert_eq!(
+            p.decide(t0 + w / 2),
+            Decision::Command([0.5, 0.0, 0.0, 0.0], 1)
+        );
+        // The first source silent for longer than T: the other takes over.
+        assert!(p.offer(t0 + 2 * w, &other, 3));
+        assert_eq!(p.gate_counts().foreign, 1);
     }
 }
