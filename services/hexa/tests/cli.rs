@@ -498,3 +498,71 @@ fn sysid_refuses_a_log_with_unreadable_messages_unless_allowed() {
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stderr.contains("warning"), "{stderr}");
 }
+
+#[test]
+fn log_info_tells_a_complete_log_from_a_cut_one_and_recover_mends_it() {
+    let dir = tmp("log-info");
+    let good = excitation_log(&dir.join("flight"));
+    let info = |path: &std::path::Path| {
+        let out = hexa()
+            .args(["log", "info"])
+            .arg(path)
+            .output()
+            .expect("runs");
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
+    };
+    let (code, text) = info(&good);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains(": complete") && text.contains("/hexa/hexa1/state"),
+        "{text}"
+    );
+    // Cut in the middle of a record: truncated, exit 3, and recover writes it complete.
+    let bytes = std::fs::read(&good).expect("log");
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).expect("cut copy");
+    let (code, text) = info(&cut);
+    assert_eq!(code, Some(3), "{text}");
+    assert!(text.contains("truncated"), "{text}");
+    let mended = dir.join("mended.mcap");
+    let out = hexa()
+        .args(["log", "recover"])
+        .arg(&cut)
+        .arg("-o")
+        .arg(&mended)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("read up to the first damaged record"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let (code, text) = info(&mended);
+    assert_eq!(code, Some(0), "{text}");
+    let (cut_log, mended_log) = (
+        hexa_log::read_log(&cut).expect("cut"),
+        hexa_log::read_log(&mended).expect("mended"),
+    );
+    assert_eq!(
+        cut_log.counts, mended_log.counts,
+        "every readable message kept"
+    );
+    assert!(mended_log.complete && !cut_log.complete);
+    // Recovering onto the input itself is refused.
+    let out = hexa()
+        .args(["log", "recover"])
+        .arg(&cut)
+        .arg("-o")
+        .arg(&cut)
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+}
