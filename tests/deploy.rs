@@ -10,7 +10,9 @@
 //! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
 //!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
-//!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL.
+//!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL; on the
+//!   ground one, a ground-identity client announcing `plant-sim` is not seen by the air side
+//!   (a `ground-…` node is).
 //! * `split_partition_and_rogues` — rogue containers without a certificate and with a valid
 //!   certificate of the wrong identity, then the ground network cut for 5 s, then the processes
 //!   of the ground logger, the controller, the router and both bridges killed in turn
@@ -160,6 +162,8 @@ fn split_ground_controller_flies_paper_sim() {
         Some("split-ground.env"),
     );
     d.make_certs();
+    d.up();
+    liveliness_is_tied_to_identity(&d);
     fly(&mut d, "ground.mcap", 11);
 }
 
@@ -324,6 +328,72 @@ fn rogues(d: &Deployment) {
         received, 50,
         "the probe must see exactly the ground identity's commands: {text}"
     );
+}
+
+/// Whether an air-side client sees the liveliness token of a node `name` that a ground-identity
+/// client announces (a bridge of that name on the ground network).
+fn air_sees_ground_announce(d: &Deployment, name: &str) -> bool {
+    let certs = d.certs();
+    let announcer = format!("{}-announce-{name}", d.project);
+    let bridge = |node: &str| -> Vec<String> {
+        [
+            "bridge",
+            "--node",
+            node,
+            "--from-zenoh",
+            "obstacles",
+            "--vehicle",
+            "hexa1",
+            "--zenoh-config",
+            "/etc/hexa/zenoh/client.json5",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    run(Command::new("docker")
+        .args(["run", "-d", "--rm", "--name", &announcer, "--network"])
+        .arg(format!("{}_ground", d.project))
+        .arg("-v")
+        .arg(format!(
+            "{}:/etc/hexa/certs:ro",
+            certs.join("ground").display()
+        ))
+        .arg(IMAGE)
+        .args(bridge(name)));
+    std::thread::sleep(Duration::from_secs(2));
+    let mut watch = bridge("air-watch");
+    watch.extend(["--wait-peer".to_string(), name.to_string()]);
+    let out = Command::new("docker")
+        .args(["run", "--rm", "--network"])
+        .arg(format!("{}_air", d.project))
+        .arg("-v")
+        .arg(format!(
+            "{}:/etc/hexa/certs:ro",
+            certs.join("air").display()
+        ))
+        .args(["--entrypoint", "timeout", IMAGE, "8", "hexa"])
+        .args(&watch)
+        .output()
+        .expect("docker run");
+    let _ = Command::new("docker")
+        .args(["rm", "-f", &announcer])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    String::from_utf8_lossy(&out.stdout).contains("ready")
+}
+
+/// The ACL ties liveliness to identity: the ground announces its own nodes (`ground-…`), not
+/// the vehicle's.
+fn liveliness_is_tied_to_identity(d: &Deployment) {
+    let own = air_sees_ground_announce(d, "ground-probe");
+    let foreign = air_sees_ground_announce(d, "plant-sim");
+    eprintln!(
+        "figure liveliness: the air side sees the ground's `ground-probe` {own}, its `plant-sim` {foreign}"
+    );
+    assert!(own, "the positive control: a ground node is seen");
+    assert!(!foreign, "the ground identity announced plant-sim");
 }
 
 /// Services killed in turn: each one's name, when it was killed and when it ran again (wall
