@@ -25,20 +25,10 @@ fn scenario() -> Scenario {
 
 /// What the reference Python reader (`make_reader`, the default) reads from `log`.
 fn read_with_python_mcap(log: &std::path::Path) -> serde_json::Value {
-    let py = hexa_tests::python::PythonEnv::for_tests();
-    let script =
-        std::fs::read_to_string(hexa_tests::stack::root().join("tests/python/mcap_counts.py"))
-            .expect("the reader script");
-    let out = py
-        .run_script(&script, &[log.as_os_str()])
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "Python's mcap reader failed on {}:\n{}",
-        log.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("the reader's JSON")
+    hexa_tests::python::PythonEnv::for_tests().run_json(
+        &hexa_tests::stack::root().join("tests/python/mcap_counts.py"),
+        &[log.as_os_str()],
+    )
 }
 
 /// Starts the stack and its observer.

@@ -33,18 +33,10 @@ fn repo() -> PathBuf {
 
 /// What `tests/python/foxglove_log.py` read from `log`.
 fn read_with_foxglove_schemas(py: &PythonEnv, log: &Path) -> serde_json::Value {
-    let script = std::fs::read_to_string(repo().join("tests/python/foxglove_log.py"))
-        .expect("the reader script");
-    let out = py
-        .run_script(&script, &[log.as_os_str()])
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "the Foxglove reader failed on {}:\n{}",
-        log.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("the reader's JSON")
+    py.run_json(
+        &repo().join("tests/python/foxglove_log.py"),
+        &[log.as_os_str()],
+    )
 }
 
 /// Checks what the reader found against our own reader of the same file.

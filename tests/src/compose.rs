@@ -12,6 +12,13 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 /// The image the compose files run.
 pub const IMAGE: &str = "hexa:local";
 
+/// `docker inspect -f FORMAT ID`, trimmed.
+fn inspect(id: &str, format: &str) -> String {
+    stdout(&run(
+        Command::new("docker").args(["inspect", "-f", format, id])
+    ))
+}
+
 /// Wall-clock time \[ns since the epoch\].
 pub fn now_ns() -> u64 {
     SystemTime::now()
@@ -212,12 +219,7 @@ impl Deployment {
         let ids = stdout(&self.compose(&["ps", "-q"]));
         let mut out = Vec::new();
         for id in ids.lines().filter(|l| !l.is_empty()) {
-            let s = stdout(&run(Command::new("docker").args([
-                "inspect",
-                "-f",
-                "{{.Name}} {{.State.Status}} {{.State.ExitCode}}",
-                id,
-            ])));
+            let s = inspect(id, "{{.Name}} {{.State.Status}} {{.State.ExitCode}}");
             let mut p = s.split_whitespace();
             let name = p.next().unwrap_or_default().trim_start_matches('/').into();
             let status = p.next().unwrap_or_default().into();
@@ -232,12 +234,7 @@ impl Deployment {
         let id = self.container(service);
         let deadline = Instant::now() + timeout;
         loop {
-            let s = stdout(&run(Command::new("docker").args([
-                "inspect",
-                "-f",
-                "{{.State.Status}} {{.State.ExitCode}}",
-                &id,
-            ])));
+            let s = inspect(&id, "{{.State.Status}} {{.State.ExitCode}}");
             if let Some(code) = s.strip_prefix("exited ") {
                 return code.parse().expect("exit code");
             }
@@ -303,12 +300,7 @@ impl Deployment {
     /// operator's stop and never restarts the container.)
     pub fn crash(&self, service: &str) -> u64 {
         let id = self.container(service);
-        let pid = stdout(&run(Command::new("docker").args([
-            "inspect",
-            "-f",
-            "{{.State.Pid}}",
-            &id,
-        ])));
+        let pid = inspect(&id, "{{.State.Pid}}");
         let at = now_ns();
         run(Command::new("kill").args(["-KILL", pid.trim()]));
         at
@@ -320,12 +312,7 @@ impl Deployment {
         let id = self.container(service);
         let deadline = Instant::now() + timeout;
         loop {
-            let s = stdout(&run(Command::new("docker").args([
-                "inspect",
-                "-f",
-                "{{.RestartCount}} {{.State.Status}}",
-                &id,
-            ])));
+            let s = inspect(&id, "{{.RestartCount}} {{.State.Status}}");
             let mut p = s.split_whitespace();
             let count: u32 = p.next().and_then(|c| c.parse().ok()).unwrap_or(0);
             if count >= times && p.next() == Some("running") {

@@ -151,6 +151,21 @@ impl PythonEnv {
             .env("PYTHONDONTWRITEBYTECODE", "1")
             .output()
     }
+
+    /// Runs the script file `script` with `args` and parses what it prints as JSON; panics with
+    /// its stderr when it fails.
+    pub fn run_json(&self, script: &Path, args: &[&std::ffi::OsStr]) -> serde_json::Value {
+        let text =
+            std::fs::read_to_string(script).unwrap_or_else(|e| panic!("{}: {e}", script.display()));
+        let out = self.run_script(&text, args).expect("python3 runs");
+        assert!(
+            out.status.success(),
+            "{} failed on {args:?}:\n{}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).expect("the script's JSON")
+    }
 }
 
 /// A folder name for a set of requirements: readable, and another set gets another folder.
