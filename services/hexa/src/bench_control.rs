@@ -6,6 +6,7 @@
 use crate::reference::ReferenceKind;
 use crate::scenario_cmd::{RandomOptions, parse_seeds};
 use anyhow::Context;
+use hexa_nmpc::NmpcSettings;
 use hexa_scenario::Scenario;
 use hexa_sim::SolveTimes;
 use serde::Serialize;
@@ -38,6 +39,10 @@ pub struct BenchControlArgs {
     /// `python3 -m pip install casadi`).
     #[arg(long, default_value = "python3")]
     pub python: PathBuf,
+    /// NMPC settings for hexa on every seed instead of the defaults: a TOML file with the
+    /// keys of a scenario's `[controller.nmpc]` table (absent keys keep their defaults).
+    #[arg(long, value_name = "FILE")]
+    pub nmpc: Option<PathBuf>,
 }
 
 /// One seed's runs.
@@ -122,8 +127,9 @@ struct Report<'a> {
 pub fn run(args: &BenchControlArgs) -> anyhow::Result<ExitCode> {
     let models = args.options.models_dir()?;
     let seeds: Vec<u64> = args.seeds.clone().collect();
-    // Refuse a bad request before any run starts.
+    // Refuse a bad request or settings file before any run starts.
     args.options.request(seeds[0])?;
+    let nmpc = args.nmpc.as_deref().map(read_nmpc).transpose()?;
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -155,7 +161,7 @@ pub fn run(args: &BenchControlArgs) -> anyhow::Result<ExitCode> {
                     if i >= seeds.len() {
                         break;
                     }
-                    match fly(args, &models, seeds[i]) {
+                    match fly(args, &models, nmpc.as_ref(), seeds[i]) {
                         Ok(r) => results.lock().unwrap_or_else(|e| e.into_inner()).push(r),
                         Err(e) => {
                             *failure.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
@@ -291,8 +297,16 @@ fn print_summary(summary: &Summary, jobs: usize) {
 }
 
 /// Flies one seed with hexa and, with `--reference`, with the peer.
-fn fly(args: &BenchControlArgs, models: &std::path::Path, seed: u64) -> anyhow::Result<SeedResult> {
-    let file = args.options.request(seed)?.generate(models);
+fn fly(
+    args: &BenchControlArgs,
+    models: &std::path::Path,
+    nmpc: Option<&NmpcSettings>,
+    seed: u64,
+) -> anyhow::Result<SeedResult> {
+    let mut file = args.options.request(seed)?.generate(models);
+    if let Some(nmpc) = nmpc {
+        file.controller.nmpc = nmpc.clone();
+    }
     let name = PathBuf::from(format!("random-{seed}.toml"));
     let scenario = Scenario::from_spec(file, &name)?;
     let result =
@@ -319,6 +333,18 @@ fn fly(args: &BenchControlArgs, models: &std::path::Path, seed: u64) -> anyhow::
         hexa_ticks,
         peer_ticks,
     })
+}
+
+/// `--nmpc FILE`: the settings, checked, or an error naming the file and the field.
+fn read_nmpc(path: &std::path::Path) -> anyhow::Result<NmpcSettings> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let settings: NmpcSettings =
+        toml::from_str(&text).with_context(|| format!("{}: not NMPC settings", path.display()))?;
+    settings
+        .validate()
+        .with_context(|| format!("{}: invalid NMPC settings", path.display()))?;
+    Ok(settings)
 }
 
 /// A run's figures and its tick times \[ms\].

@@ -117,6 +117,8 @@ pub fn solve(
     if let Some(tol) = args.tolerance {
         settings.primal_tolerance = tol;
         settings.dual_tolerance = tol;
+        // The QPs at least as tight as the test they serve.
+        settings.qp.tolerance = Some(settings.qp.tolerance().min(tol));
     }
     settings
         .validate()

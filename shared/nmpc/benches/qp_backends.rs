@@ -54,10 +54,14 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(3);
     let model = random_qp::model();
-    let settings = QpSettings::default();
+    // One tolerance for both backends, so the times compare like with like.
+    let settings = QpSettings {
+        tolerance: Some(1e-6),
+        ..QpSettings::default()
+    };
     println!(
         "QP solve, {count} random instances per N, {m} soft rows per stage, tolerance {:e}, {}",
-        settings.tolerance,
+        settings.tolerance(),
         if cfg!(target_feature = "avx2") {
             "target-cpu with AVX2"
         } else {

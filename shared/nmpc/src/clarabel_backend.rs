@@ -279,7 +279,7 @@ impl ClarabelBackend {
     }
 
     fn build_solver(&self) -> Result<DefaultSolver<f64>, QpError> {
-        let tol = self.settings.tolerance;
+        let tol = self.settings.tolerance();
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)

@@ -17,7 +17,7 @@ use crate::estimator::StateEstimator;
 use crate::evaluate;
 use crate::globalisation::{self, Merit};
 use crate::iterate::Iterate;
-use crate::margin::Margin;
+use crate::margin::{Margin, Observation};
 use crate::obstacles::{ObstacleConstraints, ObstacleEstimate};
 use crate::ocp_qp::{OcpQp, OcpQpDims, OcpQpSolution, QpBackend};
 use crate::outcome::{CommandMode, Telemetry, TickOutcome};
@@ -171,6 +171,8 @@ pub struct Nmpc {
     candidate: Plan,
     /// The side tried first next tick.
     next_side: usize,
+    /// Short ticks left before a short tick searches other sides again.
+    short_sides_wait: usize,
     previous: PreviousJacobians,
     obstacles: ObstacleConstraints,
     /// The disturbance the estimator infers, carried by this tick's prediction.
@@ -225,6 +227,7 @@ impl Nmpc {
             origin: Iterate::zeros(n, m),
             candidate: Plan::zeros(n),
             next_side: 0,
+            short_sides_wait: 0,
             obstacles: ObstacleConstraints::new(n, m, settings.margin.between_samples),
             disturbance: Disturbance::zeros(),
             margin: Margin::new(settings.margin, n, settings.sample_time_s),
@@ -268,6 +271,7 @@ impl Nmpc {
     /// Forgets the warm start and the last plan (e.g. after a reset of the vehicle).
     pub fn reset(&mut self) {
         self.in_force.reset();
+        self.short_sides_wait = 0;
         self.estimator.reset();
         self.margin.reset();
         self.dead_time.reset();
@@ -334,20 +338,14 @@ impl Nmpc {
         }
         let command = if have_iterate {
             telemetry.mode = CommandMode::Tracking;
-            let command = self.in_force.adopt(
+            self.in_force.adopt(
                 &self.guess.u,
                 input,
                 &self.settings,
                 &self.model,
                 &self.rk,
                 &self.disturbance,
-            );
-            let plan = &self.in_force.plan;
-            self.margin.remember(
-                plan.t0_s,
-                plan.x.iter().map(|x| x.fixed_rows::<3>(0).into_owned()),
-            );
-            command
+            )
         } else {
             telemetry.outcome = TickOutcome::SolverFailure;
             let (command, mode) = self.in_force.fallback(input, &self.settings);
@@ -385,7 +383,10 @@ impl Nmpc {
         telemetry: &mut Telemetry,
     ) -> bool {
         let had_iterate = telemetry.outcome != TickOutcome::SolverFailure;
-        let sides = if telemetry.max_slack > self.settings.primal_tolerance {
+        let short = telemetry.max_slack > self.settings.primal_tolerance;
+        let short_search = short && self.short_sides_wait == 0;
+        self.short_sides_wait = self.short_sides_wait.saturating_sub(1);
+        let sides = if short_search {
             self.settings
                 .explore_sides
                 .max(self.settings.sides_when_short)
@@ -445,6 +446,9 @@ impl Nmpc {
             }
         }
         self.next_side = (self.next_side + sides) % Side::ALL.len();
+        if short_search && !best_telemetry.side_switched {
+            self.short_sides_wait = self.settings.sides_retry_ticks;
+        }
         let counters = *telemetry;
         *telemetry = Telemetry {
             sqp_iterations: counters.sqp_iterations,
@@ -525,14 +529,19 @@ impl Nmpc {
             self.estimator
                 .update(&self.model, &self.rk, input.time_s, &input.state, &applied);
         self.disturbance = self.estimator.disturbance();
-        self.margin.update(
-            input.time_s,
-            &estimate.fixed_rows::<3>(0).into_owned(),
-            self.estimator.position_std(),
-            self.settings.safety_margin_m,
-            input.obstacles,
-        );
         let samples = self.dead_time.samples();
+        self.margin.update(&Observation {
+            model: &self.model,
+            rk: &self.rk,
+            time_s: input.time_s,
+            estimate: &estimate,
+            disturbance: &self.disturbance,
+            applied: &applied,
+            position_std: self.estimator.position_std(),
+            fixed: self.settings.safety_margin_m,
+            dead_time_samples: samples,
+            obstacles: input.obstacles,
+        });
         if samples == 0 {
             return TickInput {
                 state: estimate,

@@ -8,16 +8,23 @@
 //! * `σ̂` — the estimator's position standard deviation, scaled to the noise its innovations
 //!   actually show ([`StateEstimator::position_std`](crate::StateEstimator::position_std));
 //!   `κ` = `noise_sigmas`. A clean sensor gives almost nothing.
-//! * `ê_j` — how far the vehicle ended up from where the plan made `j` ticks earlier put it
-//!   (`‖p̂(t) − p_plan(t − j t_s)[j]‖`, `j = 1..L`, `L` = `residual_lags`): a peak envelope
+//! * `ê_j` — the model's `j`-step prediction error: how far the vehicle ended up from where
+//!   the model, started `j` ticks earlier from the estimate then (with the disturbance
+//!   estimated then), put it under the commands actually applied since
+//!   (`‖p̂(t) − F^j(x̂(t − j t_s), u…)‖`, `j = 1..L`, `L` = `residual_lags`): a peak envelope
 //!   that follows each new residual up at once and decays by `residual_decay` per tick. It is
 //!   what model error (lag, delay, drag, wind the disturbance estimate has not caught) and
-//!   noise did to the predictions lately — zero with an exact model and a clean sensor.
+//!   noise did to the predictions lately — zero with an exact model and a clean sensor. It is
+//!   not how far the vehicle strayed from an earlier *plan*: later plans change the commands
+//!   on purpose (a new obstacle, the rate limit), and that deviation is planned, not an error
+//!   the margin must cover. Stage `k` of a plan posed `d` samples ahead (the dead time) takes
+//!   the envelope of `k + d` steps.
 //! * `m_fixed` = `safety_margin_m`, a floor the user may add (0 by default).
 //!
 //! Each obstacle adds its own term `m_{i,k}`: how far its reported position ended up from
 //! where its report `j` ticks earlier predicted it (constant velocity), a peak envelope
-//! `ô_{i,j}` like the vehicle's, `j = 1..L`; beyond `L` it grows as `(k/L)²` — the
+//! `ô_{i,j}` like the vehicle's but decaying by `obstacle_residual_decay` (slower: the error
+//! of a periodic mover peaks again each period), `j = 1..L`; beyond `L` it grows as `(k/L)²` — the
 //! extrapolation error of an accelerating obstacle grows with the square of the time — so an
 //! obstacle that turns or oscillates gets room for it, and one that moves as reported gets
 //! none.
@@ -26,7 +33,7 @@
 //! ([`ObstacleConstraints`](crate::obstacles::ObstacleConstraints)), from the planned motion.
 
 use crate::obstacles::ObstacleEstimate;
-use nalgebra::Vector3;
+use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
 use serde::{Deserialize, Serialize};
 
 /// How the margin is derived.
@@ -37,8 +44,13 @@ pub struct MarginSettings {
     pub noise_sigmas: f64,
     /// `L`: the longest prediction (in ticks) whose residual is tracked; later stages use it.
     pub residual_lags: usize,
-    /// Factor by which the residual envelope decays per tick (in (0, 1]).
+    /// Factor by which the vehicle's residual envelope decays per tick (in (0, 1]).
     pub residual_decay: f64,
+    /// Factor by which an obstacle's residual envelope decays per tick (in (0, 1]): slower
+    /// than the vehicle's, since an obstacle's way of moving persists and the error of a
+    /// periodic mover peaks again once per period (0.999 holds a peak for about a minute at
+    /// 10 Hz).
+    pub obstacle_residual_decay: f64,
     /// Keep the chord between two samples out of the sphere (the chord term); `false` leaves
     /// the rows at the samples only, as the paper's OCP has them (for comparing solvers on
     /// exactly that problem).
@@ -49,8 +61,9 @@ impl Default for MarginSettings {
     fn default() -> Self {
         Self {
             noise_sigmas: 3.0,
-            residual_lags: 5,
+            residual_lags: 20,
             residual_decay: 0.99,
+            obstacle_residual_decay: 0.999,
             between_samples: true,
         }
     }
@@ -68,15 +81,43 @@ impl MarginSettings {
         if !(self.residual_decay > 0.0 && self.residual_decay <= 1.0) {
             return Err(("margin.residual_decay", "must be in (0, 1]".into()));
         }
+        if !(self.obstacle_residual_decay > 0.0 && self.obstacle_residual_decay <= 1.0) {
+            return Err(("margin.obstacle_residual_decay", "must be in (0, 1]".into()));
+        }
         Ok(())
     }
 }
 
-/// One earlier plan's predicted positions: made at `t0_s`, `positions[j]` at `t0_s + j t_s`.
+/// One open-loop prediction: the model started `age` ticks ago from the estimate then, carried
+/// through the commands applied since.
 #[derive(Debug, Clone)]
-struct PastPlan {
-    t0_s: f64,
-    positions: Vec<Vector3<f64>>,
+struct Chain {
+    age: usize,
+    state: State,
+    disturbance: Disturbance,
+}
+
+/// What the margin learns from at each tick.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Observation<'a> {
+    /// The prediction model and its integrator.
+    pub model: &'a VehicleModel,
+    pub rk: &'a Rk4,
+    /// Time of the estimate \[s\].
+    pub time_s: f64,
+    /// The estimated state and the disturbance estimated with it.
+    pub estimate: &'a State,
+    pub disturbance: &'a Disturbance,
+    /// The command in effect over the period that ended now.
+    pub applied: &'a Input,
+    /// The estimator's position standard deviation \[m\].
+    pub position_std: f64,
+    /// `m_fixed`.
+    pub fixed: f64,
+    /// The dead time the plans are posed after \[samples\].
+    pub dead_time_samples: usize,
+    /// The obstacles as reported now.
+    pub obstacles: &'a [ObstacleEstimate],
 }
 
 /// The residual envelopes and the margins of the current tick.
@@ -84,8 +125,10 @@ struct PastPlan {
 pub(crate) struct Margin {
     settings: MarginSettings,
     sample_time_s: f64,
-    /// The last `L` plans, newest last.
-    past: std::collections::VecDeque<PastPlan>,
+    /// The open-loop predictions under way, oldest first (at most `L`).
+    chains: std::collections::VecDeque<Chain>,
+    /// When the last observation was made \[s\].
+    last_time_s: Option<f64>,
     /// `ê_j`, `j = 1..=L` (index `j − 1`).
     envelope: Vec<f64>,
     /// `mₖ`, `k = 0..=N` (index `k`; `m₀` unused).
@@ -103,7 +146,8 @@ impl Margin {
         Self {
             settings,
             sample_time_s,
-            past: std::collections::VecDeque::with_capacity(lags + 1),
+            chains: std::collections::VecDeque::with_capacity(lags + 1),
+            last_time_s: None,
             envelope: vec![0.0; lags],
             stage: vec![0.0; n + 1],
             past_obstacles: std::collections::VecDeque::with_capacity(lags + 1),
@@ -113,71 +157,64 @@ impl Margin {
 
     /// Forgets the history (the vehicle was reset).
     pub(crate) fn reset(&mut self) {
-        self.past.clear();
+        self.chains.clear();
+        self.last_time_s = None;
         self.envelope.fill(0.0);
         self.past_obstacles.clear();
         self.obstacle_envelope.clear();
     }
 
-    /// Measures the residuals of the kept plans against the position `p` estimated at
-    /// `time_s`, and of the kept obstacle reports against `obstacles`; sets this tick's stage
-    /// margins from them, `position_std` and `fixed`.
-    pub(crate) fn update(
-        &mut self,
-        time_s: f64,
-        p: &Vector3<f64>,
-        position_std: f64,
-        fixed: f64,
-        obstacles: &[ObstacleEstimate],
-    ) {
-        self.update_obstacles(time_s, obstacles);
+    /// Carries each open-loop prediction one period through the command applied, measures its
+    /// error against the estimate, and starts a new one from it; measures the kept obstacle
+    /// reports against the new ones; sets this tick's stage margins.
+    pub(crate) fn update(&mut self, seen: &Observation<'_>) {
+        self.update_obstacles(seen.time_s, seen.obstacles);
         let decay = self.settings.residual_decay;
         for e in &mut self.envelope {
             *e *= decay;
         }
-        for plan in &self.past {
-            let j = ((time_s - plan.t0_s) / self.sample_time_s).round();
-            if j >= 1.0 && (j as usize) <= self.envelope.len() {
-                let j = j as usize;
-                if let Some(predicted) = plan.positions.get(j) {
-                    let e = (p - predicted).norm();
-                    if e.is_finite() {
-                        self.envelope[j - 1] = self.envelope[j - 1].max(e);
-                    }
-                }
+        // The chains step one sample per tick: a tick that is not one sample after the last
+        // (a skipped tick, a clock jump) starts them afresh.
+        let one_sample = self.last_time_s.is_some_and(|t| {
+            (seen.time_s - t - self.sample_time_s).abs() < 0.5 * self.sample_time_s
+        });
+        if !one_sample {
+            self.chains.clear();
+        }
+        self.last_time_s = Some(seen.time_s);
+        let p = seen.estimate.fixed_rows::<3>(0).into_owned();
+        for chain in &mut self.chains {
+            chain.state = seen
+                .rk
+                .step(seen.model, &chain.state, seen.applied, &chain.disturbance);
+            chain.age += 1;
+            let e = (p - chain.state.fixed_rows::<3>(0)).norm();
+            if e.is_finite() {
+                let slot = &mut self.envelope[chain.age - 1];
+                *slot = slot.max(e);
             }
         }
-        let noise = self.settings.noise_sigmas * position_std;
         let lags = self.envelope.len();
+        self.chains.retain(|c| c.age < lags);
+        self.chains.push_back(Chain {
+            age: 0,
+            state: *seen.estimate,
+            disturbance: *seen.disturbance,
+        });
+        let floor = seen.fixed + self.settings.noise_sigmas * seen.position_std;
         // A longer prediction never gets a smaller envelope than a shorter one.
         let mut running: f64 = 0.0;
-        for k in 1..self.stage.len() {
-            if k <= lags {
-                running = running.max(self.envelope[k - 1]);
-            }
-            self.stage[k] = fixed + noise + running;
+        for j in 1..=seen.dead_time_samples.min(lags) {
+            running = running.max(self.envelope[j - 1]);
         }
-        self.stage[0] = fixed + noise;
-    }
-
-    /// Keeps the positions of the plan made at `t0_s` (states at `t0_s + k t_s`).
-    pub(crate) fn remember(&mut self, t0_s: f64, positions: impl Iterator<Item = Vector3<f64>>) {
-        let lags = self.settings.residual_lags;
-        let mut plan = if self.past.len() > lags {
-            self.past.pop_front().unwrap_or(PastPlan {
-                t0_s,
-                positions: Vec::new(),
-            })
-        } else {
-            PastPlan {
-                t0_s,
-                positions: Vec::with_capacity(lags + 1),
+        for k in 1..self.stage.len() {
+            let j = k + seen.dead_time_samples;
+            if j <= lags {
+                running = running.max(self.envelope[j - 1]);
             }
-        };
-        plan.t0_s = t0_s;
-        plan.positions.clear();
-        plan.positions.extend(positions.take(lags + 1));
-        self.past.push_back(plan);
+            self.stage[k] = floor + running;
+        }
+        self.stage[0] = floor;
     }
 
     /// The margins `mₖ` of this tick (index `k`, 0..=N).
@@ -216,7 +253,7 @@ impl Margin {
     /// Decays the obstacle envelopes, raises them by each obstacle's prediction residuals
     /// against the kept reports, and keeps this tick's reports.
     fn update_obstacles(&mut self, time_s: f64, obstacles: &[ObstacleEstimate]) {
-        let decay = self.settings.residual_decay;
+        let decay = self.settings.obstacle_residual_decay;
         let lags = self.settings.residual_lags;
         for (_, e) in &mut self.obstacle_envelope {
             e.iter_mut().for_each(|v| *v *= decay);
@@ -271,17 +308,51 @@ impl Margin {
 mod tests {
     use super::*;
 
+    use hexa_model::{DmdcDynamics, Dynamics, Kinematics};
+    use nalgebra::Matrix4;
+
+    fn model() -> VehicleModel {
+        VehicleModel {
+            name: "first-order".into(),
+            kinematics: Kinematics::default(),
+            dynamics: Dynamics::Dmdc(DmdcDynamics {
+                a: Matrix4::from_diagonal_element(-1.5),
+                b: Matrix4::from_diagonal_element(1.5),
+            }),
+        }
+    }
+
+    /// Observes `estimate` at `time_s` after `applied` was in effect; no noise, no dead time.
+    fn observe(m: &mut Margin, time_s: f64, estimate: &State, applied: &Input, dead_time: usize) {
+        let model = model();
+        let rk = Rk4::new(0.1, 1).expect("rk4");
+        m.update(&Observation {
+            model: &model,
+            rk: &rk,
+            time_s,
+            estimate,
+            disturbance: &Disturbance::zeros(),
+            applied,
+            position_std: 0.0,
+            fixed: 0.0,
+            dead_time_samples: dead_time,
+            obstacles: &[],
+        });
+    }
+
     #[test]
-    fn exact_predictions_and_a_clean_sensor_need_no_margin() {
+    fn an_exact_model_needs_no_margin_however_the_commands_change() {
+        let model = model();
+        let rk = Rk4::new(0.1, 1).expect("rk4");
         let mut m = Margin::new(MarginSettings::default(), 20, 0.1);
-        for tick in 0..30 {
+        let mut x = State::zeros();
+        let mut applied = Input::zeros();
+        for tick in 0..60 {
             let t = tick as f64 * 0.1;
-            // The vehicle moves at 1 m/s along x and every plan predicts exactly that.
-            m.update(t, &Vector3::new(t, 0.0, 0.0), 0.0, 0.0, &[]);
-            m.remember(
-                t,
-                (0..=20).map(|k| Vector3::new(t + k as f64 * 0.1, 0.0, 0.0)),
-            );
+            observe(&mut m, t, &x, &applied, 0);
+            // Every tick commands something new (as replanning does): planned, not an error.
+            applied = Input::new((0.9 * t).sin(), (0.4 * t).cos(), 0.3, 0.0);
+            x = rk.step(&model, &x, &applied, &Disturbance::zeros());
         }
         assert!(
             m.stages().iter().all(|&v| v.abs() < 1e-12),
@@ -293,20 +364,64 @@ mod tests {
     #[test]
     fn a_prediction_that_was_off_raises_the_margin_from_its_lag_on() {
         let mut m = Margin::new(MarginSettings::default(), 20, 0.1);
-        m.update(0.0, &Vector3::zeros(), 0.01, 0.0, &[]);
-        m.remember(0.0, (0..=20).map(|_| Vector3::zeros()));
-        m.update(0.1, &Vector3::zeros(), 0.01, 0.0, &[]);
-        m.remember(0.1, (0..=20).map(|_| Vector3::zeros()));
-        // Two ticks after the first plan the vehicle is 0.2 m from where both plans put it.
-        m.update(0.2, &Vector3::new(0.2, 0.0, 0.0), 0.01, 0.05, &[]);
+        let hover = Input::zeros();
+        observe(&mut m, 0.0, &State::zeros(), &hover, 0);
+        observe(&mut m, 0.1, &State::zeros(), &hover, 0);
+        // At rest under zero commands, the vehicle is found 0.2 m away: both chains (one and
+        // two steps old) missed by 0.2 m.
+        let mut moved = State::zeros();
+        moved[0] = 0.2;
+        observe(&mut m, 0.2, &moved, &hover, 0);
         let s = m.stages();
-        assert!((s[1] - (0.05 + 0.03 + 0.2)).abs() < 1e-12, "{s:?}");
-        assert!((s[2] - s[1]).abs() < 1e-12 && (s[20] - s[1]).abs() < 1e-12);
+        assert!((s[1] - 0.2).abs() < 1e-12, "{s:?}");
+        assert!((s[2] - 0.2).abs() < 1e-12 && (s[20] - 0.2).abs() < 1e-12);
+        assert_eq!(s[0], 0.0);
+    }
+
+    #[test]
+    fn a_dead_time_takes_the_envelope_of_the_longer_prediction() {
+        let mut m = Margin::new(MarginSettings::default(), 20, 0.1);
+        let hover = Input::zeros();
+        observe(&mut m, 0.0, &State::zeros(), &hover, 0);
+        let mut moved = State::zeros();
+        moved[0] = 0.1;
+        // The one-step prediction missed by 0.1 m; nothing is known of two steps yet.
+        observe(&mut m, 0.1, &moved, &hover, 0);
+        assert!((m.stages()[1] - 0.1).abs() < 1e-12);
+        // Still there: the one-step prediction is now right, the two-step one (from 0.0)
+        // missed by 0.1 m. Without a dead time stage 1 takes the one-step envelope (the last
+        // miss, decayed once); posed two samples ahead, it is a three-step prediction and takes
+        // the two-step miss.
+        let mut without = m.clone();
+        observe(&mut without, 0.2, &moved, &hover, 0);
+        assert!(
+            (without.stages()[1] - 0.1 * 0.99).abs() < 1e-12,
+            "{:?}",
+            without.stages()
+        );
+        observe(&mut m, 0.2, &moved, &hover, 2);
+        assert!((m.stages()[1] - 0.1).abs() < 1e-12, "{:?}", m.stages());
+    }
+
+    #[test]
+    fn a_tick_that_is_not_one_sample_later_restarts_the_predictions() {
+        let mut m = Margin::new(MarginSettings::default(), 20, 0.1);
+        let hover = Input::zeros();
+        observe(&mut m, 0.0, &State::zeros(), &hover, 0);
+        let mut moved = State::zeros();
+        moved[0] = 0.5;
+        // Half a second later: the chain from 0.0 would be compared one step on; it is dropped.
+        observe(&mut m, 0.5, &moved, &hover, 0);
+        assert!(m.stages().iter().all(|&v| v == 0.0), "{:?}", m.stages());
     }
 
     #[test]
     fn an_obstacle_that_accelerates_gets_room_growing_with_the_square_of_the_time() {
-        let mut m = Margin::new(MarginSettings::default(), 20, 0.1);
+        let settings = MarginSettings {
+            residual_lags: 5,
+            ..MarginSettings::default()
+        };
+        let mut m = Margin::new(settings, 20, 0.1);
         // Obstacle 7 accelerates at 1 m/s² along x, reported at constant velocity each tick;
         // obstacle 8 moves exactly as reported.
         for tick in 0..10 {
@@ -322,7 +437,7 @@ mod tests {
                 report(7, [0.5 * t * t, 0.0, 0.0], [t, 0.0, 0.0]),
                 report(8, [0.3 * t, 5.0, 0.0], [0.3, 0.0, 0.0]),
             ];
-            m.update(t, &Vector3::zeros(), 0.0, 0.0, &obstacles);
+            m.update_obstacles(t, &obstacles);
         }
         // One tick of extrapolation misses by a t_s² / 2 = 0.005 m; five ticks by 0.125 m.
         assert!(
@@ -343,7 +458,7 @@ mod tests {
         assert!(m.obstacle(8, 20).abs() < 1e-12);
         assert_eq!(m.obstacle(9, 3), 0.0);
         // An obstacle no longer reported is forgotten.
-        m.update(1.0, &Vector3::zeros(), 0.0, 0.0, &[]);
+        m.update_obstacles(1.0, &[]);
         assert_eq!(m.obstacle(7, 5), 0.0);
     }
 }

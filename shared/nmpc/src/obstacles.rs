@@ -2,13 +2,16 @@
 //! which ones get the QP's fixed number of slots, and the constraints they make.
 //!
 //! For the obstacle in slot `j` with predicted centre `cⱼ(tₖ)` and required distance
-//! `rⱼₖ = Rⱼₖ + σ(Rⱼₖ, Lⱼₖ)`, `Rⱼₖ = radius + r_safe + mₖ` (`mₖ` the stage's margin, see
-//! [`margin`](crate::margin)), stage `k` (1..N) carries the soft constraint
+//! `rⱼₖ = Rⱼₖ + σ(Rⱼₖ, Lⱼₖ) + βⱼₖ`, `Rⱼₖ = radius + r_safe + mₖ` (`mₖ` the stage's margin,
+//! see [`margin`](crate::margin)), stage `k` (1..N) carries the soft constraint
 //! `‖pₖ − cⱼ(tₖ)‖ ≥ rⱼₖ − sₖⱼ`, `sₖⱼ ≥ 0`. The chord term `σ(R, L) = R − √(R² − L²/4)` is
 //! how far a straight segment of length `L` between two points at distance `R` from the
 //! centre dips inside: `Lⱼₖ` is the longer of the two segments of the relative path
-//! `pₖ − cⱼ(tₖ)` that meet at stage `k`, taken from the path the slots were chosen on, so
-//! the motion between samples cannot cut through the sphere either. [`ObstacleConstraints`] holds the chosen slots and
+//! `qₖ = pₖ − cⱼ(tₖ)` that meet at stage `k`. The bow term `βⱼₖ = maxᵢ ‖qᵢ₊₁ − 2qᵢ + qᵢ₋₁‖ / 8`
+//! (`i = k−1..k+1`) is how far the motion between two samples strays from their chord (the
+//! parabola through three samples, a path that accelerates). Both are taken from the path the
+//! slots were chosen on, so the motion between samples cannot cut through the sphere either.
+//! [`ObstacleConstraints`] holds the chosen slots and
 //! their predicted centres for one tick, and is the one place that measures `‖pₖ − cⱼ(tₖ)‖`:
 //! for the linearised QP rows, the initial slacks, the merit function's shortfalls and the
 //! primal residual alike.
@@ -288,8 +291,14 @@ impl ObstacleConstraints {
                 };
                 let r = required(o, k);
                 let half = 0.5 * before.max(after);
+                // The path between samples is not the chord: it bows from it by an eighth
+                // of the second difference of the samples (the parabola through three of
+                // them), taken at the samples around both segments that meet at stage `k`.
+                let bend = (k.saturating_sub(1).max(1)..=(k + 1).min(n.saturating_sub(1)))
+                    .map(|i| (relative(i + 1) - 2.0 * relative(i) + relative(i - 1)).norm() / 8.0)
+                    .fold(0.0, f64::max);
                 self.required[slot][k] = if self.between_samples {
-                    r + chord_dip(r, half)
+                    r + chord_dip(r, half) + bend
                 } else {
                     r
                 };
@@ -393,5 +402,63 @@ impl ObstacleConstraints {
             }
         }
         total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn path(points: impl Iterator<Item = [f64; 3]>) -> Vec<State> {
+        points
+            .map(|p| {
+                let mut x = State::zeros();
+                x[0] = p[0];
+                x[1] = p[1];
+                x[2] = p[2];
+                x
+            })
+            .collect()
+    }
+
+    fn required_along(x: &[State], between_samples: bool) -> Vec<f64> {
+        let mut c = ObstacleConstraints::new(x.len() - 1, 1, between_samples);
+        let o = ObstacleEstimate {
+            id: 1,
+            position: [0.0, 0.0, 0.0],
+            velocity: [0.0; 3],
+            radius: 0.0,
+            stamp_s: Some(0.0),
+        };
+        c.choose(&[o], x, 0.0, 0.1, |_, _| 1.0);
+        (0..x.len()).map(|k| c.required_at(0, k)).collect()
+    }
+
+    #[test]
+    fn a_straight_path_gets_the_chord_term_and_no_bow() {
+        // Evenly spaced along a line 2 m from the centre: segments of 0.1 m, no curvature.
+        let x = path((0..=10).map(|k| [k as f64 * 0.1 - 0.5, 2.0, 0.0]));
+        let r = required_along(&x, true);
+        let chord = 1.0 - (1.0 - 0.05_f64 * 0.05).sqrt();
+        assert!(r[1..].iter().all(|v| (v - 1.0 - chord).abs() < 1e-12), "{r:?}");
+        assert!(required_along(&x, false)[1..].iter().all(|&v| v == 1.0));
+    }
+
+    #[test]
+    fn a_path_that_accelerates_gets_an_eighth_of_its_second_difference() {
+        // p_k = (½ a (k t)², 2, 0) with a = 2 m/s², t = 0.1 s: second difference a t² = 0.02 m
+        // everywhere, so the bow is 0.0025 m at every stage, on top of each stage's chord.
+        let x = path((0..=10).map(|k| {
+            let t = k as f64 * 0.1;
+            [t * t, 2.0, 0.0]
+        }));
+        let r = required_along(&x, true);
+        for k in 1..=10 {
+            let before = (x[k][0] - x[k - 1][0]).abs();
+            let after = if k < 10 { (x[k + 1][0] - x[k][0]).abs() } else { 0.0 };
+            let half = 0.5 * before.max(after);
+            let chord = 1.0 - (1.0 - half * half).sqrt();
+            assert!((r[k] - 1.0 - chord - 0.0025).abs() < 1e-12, "stage {k}: {}", r[k]);
+        }
     }
 }

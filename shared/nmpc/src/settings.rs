@@ -25,19 +25,35 @@ pub enum QpBackendKind {
 pub struct QpSettings {
     /// The backend.
     pub backend: QpBackendKind,
-    /// Feasibility and duality-gap tolerance of the interior-point method.
-    pub tolerance: f64,
+    /// Feasibility and duality-gap tolerance of the interior-point method; absent, the
+    /// backend's own ([`QpSettings::tolerance`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
     /// Interior-point iteration limit per QP.
     pub max_iterations: u32,
     /// Iterative refinement of each KKT solve (more accurate, ~2× the triangular solves).
     pub iterative_refinement: bool,
 }
 
+impl QpSettings {
+    /// The tolerance in force: the one set, or the backend's default. Riccati's is a decade
+    /// below the SQP's default `primal_tolerance` (1e-5): each QP is solved as far as the
+    /// SQP's own tests can tell and no further, since a tighter one costs interior-point
+    /// iterations on every QP and changes no plan the SQP reports converged. Clarabel scales
+    /// its stopping test differently, and needs 1e-6 for the same accuracy.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance.unwrap_or(match self.backend {
+            QpBackendKind::Riccati => 1e-5,
+            QpBackendKind::Clarabel => 1e-6,
+        })
+    }
+}
+
 impl Default for QpSettings {
     fn default() -> Self {
         Self {
             backend: QpBackendKind::Riccati,
-            tolerance: 1e-6,
+            tolerance: None,
             max_iterations: 50,
             iterative_refinement: false,
         }
@@ -88,6 +104,11 @@ pub struct NmpcSettings {
     /// `primal_tolerance`), whatever `explore_sides` says (0..=3): the side the plan is on may
     /// be a trap, and such ticks are rare, so they may cost another SQP.
     pub sides_when_short: usize,
+    /// Ticks a short tick's side search waits after one that kept the side it was on (0: try
+    /// on every short tick). A side just refused is rarely better one sample later, and a
+    /// flight that cannot keep out for a while would otherwise pay the extra SQP on every
+    /// tick of it.
+    pub sides_retry_ticks: usize,
     /// Wall-time limit per tick \[s\] (ignored on a lockstep clock).
     pub max_solve_time_s: f64,
     /// Converged when the nonlinear constraints are met to this (dynamics defect, obstacle
@@ -123,6 +144,7 @@ impl Default for NmpcSettings {
             max_sqp_iterations: 2,
             explore_sides: 0,
             sides_when_short: 1,
+            sides_retry_ticks: 5,
             max_solve_time_s: 0.05,
             primal_tolerance: 1e-4,
             dual_tolerance: 1e-3,
@@ -202,6 +224,9 @@ impl NmpcSettings {
         if self.sides_when_short > 3 {
             return err("sides_when_short", "must be in 0..=3");
         }
+        if self.sides_retry_ticks > 1000 {
+            return err("sides_retry_ticks", "must be in 0..=1000");
+        }
         if !finite_pos(&[self.max_solve_time_s]) {
             return err("max_solve_time_s", "must be finite and > 0");
         }
@@ -211,7 +236,8 @@ impl NmpcSettings {
                 "must be finite and > 0",
             );
         }
-        if !(self.qp.tolerance.is_finite() && self.qp.tolerance > 0.0 && self.qp.tolerance < 1.0) {
+        let tolerance = self.qp.tolerance();
+        if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
             return err("qp.tolerance", "must be in (0, 1)");
         }
         if self.qp.max_iterations < 1 {

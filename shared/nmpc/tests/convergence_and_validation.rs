@@ -201,3 +201,22 @@ b = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0
         "{r:?}"
     );
 }
+
+#[test]
+fn the_new_margin_and_retry_settings_are_checked_by_name() {
+    let mut s = settings();
+    s.margin.obstacle_residual_decay = 0.0;
+    let e = Nmpc::new(model(), s).err().expect("must be refused");
+    assert!(
+        e.to_string().contains("margin.obstacle_residual_decay"),
+        "{e}"
+    );
+    let mut s = settings();
+    s.sides_retry_ticks = 5000;
+    let e = Nmpc::new(model(), s).err().expect("must be refused");
+    assert!(e.to_string().contains("sides_retry_ticks"), "{e}");
+    let mut s = settings();
+    s.qp.tolerance = Some(f64::NAN);
+    let e = Nmpc::new(model(), s).err().expect("must be refused");
+    assert!(e.to_string().contains("qp.tolerance"), "{e}");
+}

@@ -26,7 +26,7 @@ fn tight_settings() -> NmpcSettings {
     s.max_sqp_iterations = 60;
     s.primal_tolerance = 1e-8;
     s.dual_tolerance = 1e-6;
-    s.qp.tolerance = 1e-9;
+    s.qp.tolerance = Some(1e-9);
     s.estimator.enabled = false;
     s
 }

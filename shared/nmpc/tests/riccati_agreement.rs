@@ -24,7 +24,7 @@ const CLARABEL_TOLERANCES: [f64; 3] = [1e-12, 1e-13, 1e-14];
 
 fn tight(tolerance: f64) -> QpSettings {
     QpSettings {
-        tolerance,
+        tolerance: Some(tolerance),
         max_iterations: 200,
         iterative_refinement: true,
         ..QpSettings::default()

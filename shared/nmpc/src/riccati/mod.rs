@@ -109,7 +109,7 @@ impl QpBackend for RiccatiBackend {
         feasibility::check(qp)?;
         let (stats, objective) = self.ipm.solve(
             qp,
-            self.settings.tolerance,
+            self.settings.tolerance(),
             self.settings.max_iterations,
             self.settings.iterative_refinement,
         )?;
