@@ -440,7 +440,10 @@ mod tests {
         let x = path((0..=10).map(|k| [k as f64 * 0.1 - 0.5, 2.0, 0.0]));
         let r = required_along(&x, true);
         let chord = 1.0 - (1.0 - 0.05_f64 * 0.05).sqrt();
-        assert!(r[1..].iter().all(|v| (v - 1.0 - chord).abs() < 1e-12), "{r:?}");
+        assert!(
+            r[1..].iter().all(|v| (v - 1.0 - chord).abs() < 1e-12),
+            "{r:?}"
+        );
         assert!(required_along(&x, false)[1..].iter().all(|&v| v == 1.0));
     }
 
@@ -455,10 +458,18 @@ mod tests {
         let r = required_along(&x, true);
         for k in 1..=10 {
             let before = (x[k][0] - x[k - 1][0]).abs();
-            let after = if k < 10 { (x[k + 1][0] - x[k][0]).abs() } else { 0.0 };
+            let after = if k < 10 {
+                (x[k + 1][0] - x[k][0]).abs()
+            } else {
+                0.0
+            };
             let half = 0.5 * before.max(after);
             let chord = 1.0 - (1.0 - half * half).sqrt();
-            assert!((r[k] - 1.0 - chord - 0.0025).abs() < 1e-12, "stage {k}: {}", r[k]);
+            assert!(
+                (r[k] - 1.0 - chord - 0.0025).abs() < 1e-12,
+                "stage {k}: {}",
+                r[k]
+            );
         }
     }
 }
