@@ -180,19 +180,7 @@ impl DeadTime {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hexa_model::{DmdcDynamics, Dynamics, Kinematics};
-    use nalgebra::Matrix4;
-
-    fn model() -> VehicleModel {
-        VehicleModel {
-            name: "first-order".into(),
-            kinematics: Kinematics::default(),
-            dynamics: Dynamics::Dmdc(DmdcDynamics {
-                a: Matrix4::from_diagonal_element(-1.5),
-                b: Matrix4::from_diagonal_element(1.5),
-            }),
-        }
-    }
+    use crate::test_models::first_order as model;
 
     /// Flies a plant that applies each command `true_delay` ticks late under a varying
     /// command; returns the estimate.

@@ -50,6 +50,8 @@ mod plan_in_force;
 mod riccati;
 mod settings;
 mod sides;
+#[cfg(test)]
+mod test_models;
 mod transcription;
 
 pub use clarabel_backend::ClarabelBackend;

@@ -308,19 +308,7 @@ impl Margin {
 mod tests {
     use super::*;
 
-    use hexa_model::{DmdcDynamics, Dynamics, Kinematics};
-    use nalgebra::Matrix4;
-
-    fn model() -> VehicleModel {
-        VehicleModel {
-            name: "first-order".into(),
-            kinematics: Kinematics::default(),
-            dynamics: Dynamics::Dmdc(DmdcDynamics {
-                a: Matrix4::from_diagonal_element(-1.5),
-                b: Matrix4::from_diagonal_element(1.5),
-            }),
-        }
-    }
+    use crate::test_models::first_order as model;
 
     /// Observes `estimate` at `time_s` after `applied` was in effect; no noise, no dead time.
     fn observe(m: &mut Margin, time_s: f64, estimate: &State, applied: &Input, dead_time: usize) {
