@@ -171,7 +171,7 @@ pub struct Nmpc {
     candidate: Plan,
     /// The side tried first next tick.
     next_side: usize,
-    /// Short ticks left before a short tick searches other sides again.
+    /// Ticks left before a short tick may search other sides again.
     short_sides_wait: usize,
     previous: PreviousJacobians,
     obstacles: ObstacleConstraints,
