@@ -566,3 +566,51 @@ fn log_info_tells_a_complete_log_from_a_cut_one_and_recover_mends_it() {
         .expect("runs");
     assert!(!out.status.success());
 }
+
+#[test]
+fn bench_control_flies_other_nmpc_settings_and_refuses_a_bad_file_by_name() {
+    let dir = tmp("bench-nmpc");
+    let good = dir.join("good.toml");
+    std::fs::write(
+        &good,
+        "max_sqp_iterations = 1\n[margin]\nresidual_lags = 3\n",
+    )
+    .expect("write");
+    let out = hexa()
+        .args(["bench-control", "--seeds", "0..1", "--obstacles", "1"])
+        .args(["--duration", "20", "--nmpc"])
+        .arg(&good)
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.contains("hexa: 1 runs"),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (name, body, field) in [
+        (
+            "zero.toml",
+            "max_sqp_iterations = 0\n",
+            "max_sqp_iterations",
+        ),
+        ("typo.toml", "max_sqp_iteration = 3\n", "max_sqp_iteration"),
+        (
+            "decay.toml",
+            "[margin]\nobstacle_residual_decay = 2.0\n",
+            "margin.obstacle_residual_decay",
+        ),
+    ] {
+        let bad = dir.join(name);
+        std::fs::write(&bad, body).expect("write");
+        let out = hexa()
+            .args(["bench-control", "--seeds", "0..1", "--nmpc"])
+            .arg(&bad)
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name}: accepted");
+        assert!(err.contains(name) && err.contains(field), "{name}: {err}");
+        assert!(out.stdout.is_empty(), "{name}: flew before refusing");
+    }
+}
