@@ -110,6 +110,7 @@ pub fn instance(seed: u64) -> (InstanceKind, Problem) {
             id,
             position: [0, 1, 2].map(|i| p[i] + offset * s[i]),
             velocity: [0.0; 3],
+            acceleration: [0.0; 3],
             radius,
             stamp_s: None,
         }
@@ -149,6 +150,7 @@ pub fn instance(seed: u64) -> (InstanceKind, Problem) {
                     id,
                     position: [0, 1, 2].map(|i| p[i] + crossing * t * s[i]),
                     velocity: s.map(|a| -crossing * a),
+                    acceleration: [0.0; 3],
                     radius,
                     stamp_s: None,
                 });

@@ -600,6 +600,11 @@ fn bench_control_flies_other_nmpc_settings_and_refuses_a_bad_file_by_name() {
             "[margin]\nobstacle_residual_decay = 2.0\n",
             "margin.obstacle_residual_decay",
         ),
+        (
+            "prediction.toml",
+            "[margin]\nobstacle_prediction = \"oracle\"\n",
+            "obstacle_prediction",
+        ),
     ] {
         let bad = dir.join(name);
         std::fs::write(&bad, body).expect("write");

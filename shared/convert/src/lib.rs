@@ -31,6 +31,7 @@ pub fn estimates(set: &ObstacleSet, inflate_m: f64, out: &mut Vec<ObstacleEstima
         id: o.id,
         position: o.position,
         velocity: o.velocity,
+        acceleration: [0.0; 3],
         radius: o.radius + inflate_m,
         stamp_s: Some(set.stamp_s),
     }));

@@ -511,9 +511,10 @@ impl Nmpc {
         Ok(())
     }
 
-    /// The input with the last command projected onto the bounds and the measured state
-    /// replaced by the estimator's; also takes the estimated disturbance and sets the tick's
-    /// margins.
+    /// The input with the last command projected onto the bounds, the measured state replaced
+    /// by the estimator's and the obstacles by their predictions (stamped, with the
+    /// acceleration each is predicted with); also takes the estimated disturbance and sets the
+    /// tick's margins.
     fn filter<'b>(&mut self, input: &TickInput<'b>, shifted: &'b mut Shifted) -> TickInput<'b> {
         let u_max = self.settings.input_max();
         let last_command = input.last_command.zip_map(&u_max, |u, m| u.clamp(-m, m));
@@ -530,22 +531,26 @@ impl Nmpc {
                 .update(&self.model, &self.rk, input.time_s, &input.state, &applied);
         self.disturbance = self.estimator.disturbance();
         let samples = self.dead_time.samples();
-        self.margin.update(&Observation {
-            model: &self.model,
-            rk: &self.rk,
-            time_s: input.time_s,
-            estimate: &estimate,
-            disturbance: &self.disturbance,
-            applied: &applied,
-            position_std: self.estimator.position_std(),
-            fixed: self.settings.safety_margin_m,
-            dead_time_samples: samples,
-            obstacles: input.obstacles,
-        });
+        self.margin.update(
+            &Observation {
+                model: &self.model,
+                rk: &self.rk,
+                time_s: input.time_s,
+                estimate: &estimate,
+                disturbance: &self.disturbance,
+                applied: &applied,
+                position_std: self.estimator.position_std(),
+                fixed: self.settings.safety_margin_m,
+                dead_time_samples: samples,
+                obstacles: input.obstacles,
+            },
+            &mut shifted.obstacles,
+        );
         if samples == 0 {
             return TickInput {
                 state: estimate,
                 last_command,
+                obstacles: &shifted.obstacles,
                 ..*input
             };
         }
@@ -555,13 +560,6 @@ impl Nmpc {
             .dead_time
             .carry(&self.model, &self.rk, &self.disturbance, &estimate);
         shifted.pose_after(input.reference, samples);
-        shifted.obstacles.clear();
-        shifted
-            .obstacles
-            .extend(input.obstacles.iter().map(|o| ObstacleEstimate {
-                stamp_s: Some(o.stamp_s.unwrap_or(input.time_s)),
-                ..*o
-            }));
         TickInput {
             time_s: input.time_s + samples as f64 * self.settings.sample_time_s,
             state,

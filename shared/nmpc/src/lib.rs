@@ -42,6 +42,7 @@ mod fallback;
 mod globalisation;
 mod iterate;
 pub mod margin;
+pub mod obstacle_motion;
 pub mod obstacles;
 pub mod ocp_qp;
 mod outcome;
@@ -61,6 +62,7 @@ pub use controller::{
 pub use dead_time::DeadTimeSettings;
 pub use estimator::{EstimatorSettings, GroupStd, StateEstimator};
 pub use margin::MarginSettings;
+pub use obstacle_motion::ObstaclePrediction;
 pub use obstacles::{ObstacleError, ObstacleEstimate};
 pub use outcome::{CommandMode, Telemetry, TickOutcome};
 pub use plan::{Plan, project_inputs};

@@ -21,17 +21,14 @@
 //!   the envelope of `k + d` steps.
 //! * `m_fixed` = `safety_margin_m`, a floor the user may add (0 by default).
 //!
-//! Each obstacle adds its own term `m_{i,k}`: how far its reported position ended up from
-//! where its report `j` ticks earlier predicted it (constant velocity), a peak envelope
-//! `ô_{i,j}` like the vehicle's but decaying by `obstacle_residual_decay` (slower: the error
-//! of a periodic mover peaks again each period), `j = 1..L`; beyond `L` it grows as `(k/L)²` — the
-//! extrapolation error of an accelerating obstacle grows with the square of the time — so an
-//! obstacle that turns or oscillates gets room for it, and one that moves as reported gets
-//! none.
+//! Each obstacle adds its own term `m_{i,k}`: how far the prediction of its motion has missed
+//! lately, `k` ticks ahead ([`obstacle_motion`](crate::obstacle_motion), which also chooses how
+//! each obstacle is predicted).
 //!
 //! The chord between samples is added per stage by the obstacle constraints
 //! ([`ObstacleConstraints`](crate::obstacles::ObstacleConstraints)), from the planned motion.
 
+use crate::obstacle_motion::{ObstacleMotion, ObstaclePrediction};
 use crate::obstacles::ObstacleEstimate;
 use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
 use serde::{Deserialize, Serialize};
@@ -51,6 +48,9 @@ pub struct MarginSettings {
     /// periodic mover peaks again once per period (0.999 holds a peak for about a minute at
     /// 10 Hz).
     pub obstacle_residual_decay: f64,
+    /// How the obstacles are predicted: by the predictor that has missed least lately
+    /// (`adaptive`) or all at their reported velocity (`constant-velocity`, the paper's).
+    pub obstacle_prediction: ObstaclePrediction,
     /// Keep the chord between two samples out of the sphere (the chord term); `false` leaves
     /// the rows at the samples only, as the paper's OCP has them (for comparing solvers on
     /// exactly that problem).
@@ -64,6 +64,7 @@ impl Default for MarginSettings {
             residual_lags: 20,
             residual_decay: 0.99,
             obstacle_residual_decay: 0.999,
+            obstacle_prediction: ObstaclePrediction::Adaptive,
             between_samples: true,
         }
     }
@@ -133,10 +134,8 @@ pub(crate) struct Margin {
     envelope: Vec<f64>,
     /// `mₖ`, `k = 0..=N` (index `k`; `m₀` unused).
     stage: Vec<f64>,
-    /// The last `L` ticks' obstacle reports, newest last.
-    past_obstacles: std::collections::VecDeque<(f64, Vec<ObstacleEstimate>)>,
-    /// Per obstacle id: `ô_{i,j}` (index `j − 1`).
-    obstacle_envelope: Vec<(u32, Vec<f64>)>,
+    /// The obstacles' predictions and their envelopes.
+    obstacles: ObstacleMotion,
 }
 
 impl Margin {
@@ -150,8 +149,12 @@ impl Margin {
             last_time_s: None,
             envelope: vec![0.0; lags],
             stage: vec![0.0; n + 1],
-            past_obstacles: std::collections::VecDeque::with_capacity(lags + 1),
-            obstacle_envelope: Vec::new(),
+            obstacles: ObstacleMotion::new(
+                settings.obstacle_prediction,
+                lags,
+                settings.obstacle_residual_decay,
+                sample_time_s,
+            ),
         }
     }
 
@@ -160,15 +163,16 @@ impl Margin {
         self.chains.clear();
         self.last_time_s = None;
         self.envelope.fill(0.0);
-        self.past_obstacles.clear();
-        self.obstacle_envelope.clear();
+        self.obstacles.reset();
     }
 
     /// Carries each open-loop prediction one period through the command applied, measures its
-    /// error against the estimate, and starts a new one from it; measures the kept obstacle
-    /// reports against the new ones; sets this tick's stage margins.
-    pub(crate) fn update(&mut self, seen: &Observation<'_>) {
-        self.update_obstacles(seen.time_s, seen.obstacles);
+    /// error against the estimate, and starts a new one from it; sets this tick's stage
+    /// margins. Measures the obstacles' predictors against their new reports and writes into
+    /// `predicted` the obstacles as the tick predicts them.
+    pub(crate) fn update(&mut self, seen: &Observation<'_>, predicted: &mut Vec<ObstacleEstimate>) {
+        self.obstacles
+            .update(seen.time_s, seen.obstacles, predicted);
         let decay = self.settings.residual_decay;
         for e in &mut self.envelope {
             *e *= decay;
@@ -236,71 +240,7 @@ impl Margin {
 
     /// `m_{i,k}` of the obstacle with `id` (0 for one not seen before).
     pub(crate) fn obstacle(&self, id: u32, k: usize) -> f64 {
-        let Some((_, envelope)) = self.obstacle_envelope.iter().find(|(i, _)| *i == id) else {
-            return 0.0;
-        };
-        let lags = envelope.len();
-        let upto = k.clamp(1, lags);
-        let peak = envelope[..upto].iter().fold(0.0_f64, |a, &e| a.max(e));
-        if k <= lags {
-            peak
-        } else {
-            let growth = k as f64 / lags as f64;
-            peak * growth * growth
-        }
-    }
-
-    /// Decays the obstacle envelopes, raises them by each obstacle's prediction residuals
-    /// against the kept reports, and keeps this tick's reports.
-    fn update_obstacles(&mut self, time_s: f64, obstacles: &[ObstacleEstimate]) {
-        let decay = self.settings.obstacle_residual_decay;
-        let lags = self.settings.residual_lags;
-        for (_, e) in &mut self.obstacle_envelope {
-            e.iter_mut().for_each(|v| *v *= decay);
-        }
-        for (t0, reports) in &self.past_obstacles {
-            let j = ((time_s - t0) / self.sample_time_s).round();
-            if !(j >= 1.0 && (j as usize) <= lags) {
-                continue;
-            }
-            let j = j as usize;
-            for now in obstacles.iter().filter(|o| o.is_valid()) {
-                let Some(then) = reports.iter().find(|o| o.id == now.id) else {
-                    continue;
-                };
-                let e = (now.predict(time_s, time_s) - then.predict(time_s, *t0)).norm();
-                if !e.is_finite() {
-                    continue;
-                }
-                let slot = match self
-                    .obstacle_envelope
-                    .iter()
-                    .position(|(i, _)| *i == now.id)
-                {
-                    Some(s) => s,
-                    None => {
-                        self.obstacle_envelope.push((now.id, vec![0.0; lags]));
-                        self.obstacle_envelope.len() - 1
-                    }
-                };
-                let env = &mut self.obstacle_envelope[slot].1[j - 1];
-                *env = env.max(e);
-            }
-        }
-        // Only obstacles still reported keep an envelope: a source that hands out new ids
-        // (a tracker re-detecting) must not grow the list over a long flight.
-        self.obstacle_envelope
-            .retain(|(id, _)| obstacles.iter().any(|o| o.id == *id));
-        let mut kept = if self.past_obstacles.len() > lags {
-            self.past_obstacles
-                .pop_front()
-                .map_or_else(Vec::new, |(_, v)| v)
-        } else {
-            Vec::new()
-        };
-        kept.clear();
-        kept.extend(obstacles.iter().filter(|o| o.is_valid()).copied());
-        self.past_obstacles.push_back((time_s, kept));
+        self.obstacles.margin(id, k)
     }
 }
 
@@ -314,18 +254,21 @@ mod tests {
     fn observe(m: &mut Margin, time_s: f64, estimate: &State, applied: &Input, dead_time: usize) {
         let model = model();
         let rk = Rk4::new(0.1, 1).expect("rk4");
-        m.update(&Observation {
-            model: &model,
-            rk: &rk,
-            time_s,
-            estimate,
-            disturbance: &Disturbance::zeros(),
-            applied,
-            position_std: 0.0,
-            fixed: 0.0,
-            dead_time_samples: dead_time,
-            obstacles: &[],
-        });
+        m.update(
+            &Observation {
+                model: &model,
+                rk: &rk,
+                time_s,
+                estimate,
+                disturbance: &Disturbance::zeros(),
+                applied,
+                position_std: 0.0,
+                fixed: 0.0,
+                dead_time_samples: dead_time,
+                obstacles: &[],
+            },
+            &mut Vec::new(),
+        );
     }
 
     #[test]
@@ -401,52 +344,5 @@ mod tests {
         // Half a second later: the chain from 0.0 would be compared one step on; it is dropped.
         observe(&mut m, 0.5, &moved, &hover, 0);
         assert!(m.stages().iter().all(|&v| v == 0.0), "{:?}", m.stages());
-    }
-
-    #[test]
-    fn an_obstacle_that_accelerates_gets_room_growing_with_the_square_of_the_time() {
-        let settings = MarginSettings {
-            residual_lags: 5,
-            ..MarginSettings::default()
-        };
-        let mut m = Margin::new(settings, 20, 0.1);
-        // Obstacle 7 accelerates at 1 m/s² along x, reported at constant velocity each tick;
-        // obstacle 8 moves exactly as reported.
-        for tick in 0..10 {
-            let t = tick as f64 * 0.1;
-            let report = |id, position: [f64; 3], velocity: [f64; 3]| ObstacleEstimate {
-                id,
-                position,
-                velocity,
-                radius: 0.0,
-                stamp_s: Some(t),
-            };
-            let obstacles = [
-                report(7, [0.5 * t * t, 0.0, 0.0], [t, 0.0, 0.0]),
-                report(8, [0.3 * t, 5.0, 0.0], [0.3, 0.0, 0.0]),
-            ];
-            m.update_obstacles(t, &obstacles);
-        }
-        // One tick of extrapolation misses by a t_s² / 2 = 0.005 m; five ticks by 0.125 m.
-        assert!(
-            (m.obstacle(7, 1) - 0.005).abs() < 1e-9,
-            "{}",
-            m.obstacle(7, 1)
-        );
-        assert!(
-            (m.obstacle(7, 5) - 0.125).abs() < 1e-9,
-            "{}",
-            m.obstacle(7, 5)
-        );
-        assert!(
-            (m.obstacle(7, 10) - 0.5).abs() < 1e-9,
-            "{}",
-            m.obstacle(7, 10)
-        );
-        assert!(m.obstacle(8, 20).abs() < 1e-12);
-        assert_eq!(m.obstacle(9, 3), 0.0);
-        // An obstacle no longer reported is forgotten.
-        m.update_obstacles(1.0, &[]);
-        assert_eq!(m.obstacle(7, 5), 0.0);
     }
 }

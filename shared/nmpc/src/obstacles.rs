@@ -21,7 +21,8 @@ use hexa_model::State;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// An obstacle measured at time `stamp_s`: a sphere of `radius` moving with `velocity`.
+/// An obstacle measured at time `stamp_s`: a sphere of `radius` moving with `velocity` (and,
+/// as the controller predicts it, `acceleration`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObstacleEstimate {
@@ -33,6 +34,10 @@ pub struct ObstacleEstimate {
     /// Velocity \[m/s\]; the controller extrapolates it over the horizon.
     #[serde(default)]
     pub velocity: [f64; 3],
+    /// Acceleration \[m/s²\] assumed over the horizon: 0 as reported; the controller sets it
+    /// from the obstacle's reports ([`obstacle_motion`](crate::obstacle_motion)).
+    #[serde(default)]
+    pub acceleration: [f64; 3],
     /// Radius `r_i` \[m\].
     #[serde(default)]
     pub radius: f64,
@@ -42,11 +47,13 @@ pub struct ObstacleEstimate {
 }
 
 impl ObstacleEstimate {
-    /// Predicted centre at time `t`, by constant-velocity extrapolation from `stamp_s`
-    /// (`now` when no stamp is set).
+    /// Predicted centre at time `t`, extrapolated from `stamp_s` (`now` when no stamp is set)
+    /// at the velocity and acceleration: `p + v Δt + ½ a Δt²`.
     pub fn predict(&self, t: f64, now: f64) -> Vector3<f64> {
         let dt = t - self.stamp_s.unwrap_or(now);
-        Vector3::from(self.position) + Vector3::from(self.velocity) * dt
+        Vector3::from(self.position)
+            + Vector3::from(self.velocity) * dt
+            + Vector3::from(self.acceleration) * (0.5 * dt * dt)
     }
 
     /// True when every number is finite and within the working range, and the radius is not
@@ -65,6 +72,9 @@ impl ObstacleEstimate {
         if let Some(i) = self.velocity.iter().position(bad) {
             return Err(ObstacleError::new("velocity", i, self.velocity[i]));
         }
+        if let Some(i) = self.acceleration.iter().position(bad) {
+            return Err(ObstacleError::new("acceleration", i, self.acceleration[i]));
+        }
         if bad(&self.radius) || self.radius < 0.0 {
             return Err(ObstacleError::new("radius", 0, self.radius));
         }
@@ -78,7 +88,7 @@ impl ObstacleEstimate {
 /// Why an obstacle cannot be used: the field (and component) and its value.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObstacleError {
-    /// `position`, `velocity`, `radius` or `stamp_s`.
+    /// `position`, `velocity`, `acceleration`, `radius` or `stamp_s`.
     pub field: &'static str,
     /// The component of a vector field.
     pub index: usize,
@@ -427,6 +437,7 @@ mod tests {
             id: 1,
             position: [0.0, 0.0, 0.0],
             velocity: [0.0; 3],
+            acceleration: [0.0; 3],
             radius: 0.0,
             stamp_s: Some(0.0),
         };

@@ -28,6 +28,7 @@ fn sphere(id: u32, position: [f64; 3], radius: f64) -> ObstacleEstimate {
         id,
         position,
         velocity: [0.0; 3],
+        acceleration: [0.0; 3],
         radius,
         stamp_s: None,
     }

@@ -47,6 +47,7 @@ fn obstacles() -> Vec<ObstacleEstimate> {
             id: 1,
             position: [1.5, 0.7, 7.5],
             velocity: [0.0, 0.0, 0.0],
+            acceleration: [0.0; 3],
             radius: 0.2,
             stamp_s: None,
         },
@@ -54,6 +55,7 @@ fn obstacles() -> Vec<ObstacleEstimate> {
             id: 2,
             position: [4.0, 3.5, 7.0],
             velocity: [-0.3, -0.2, 0.0],
+            acceleration: [0.0; 3],
             radius: 0.0,
             stamp_s: None,
         },
@@ -352,6 +354,7 @@ fn bad_input_is_refused_with_a_typed_error() {
         id: 9,
         position: [f64::INFINITY, 0.0, 0.0],
         velocity: [0.0; 3],
+        acceleration: [0.0; 3],
         radius: 0.1,
         stamp_s: None,
     }];

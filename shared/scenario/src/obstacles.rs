@@ -98,6 +98,7 @@ impl ObstacleSpec {
             id: self.id,
             position,
             velocity,
+            acceleration: [0.0; 3],
             radius: self.radius,
             stamp_s: Some(t),
         }
