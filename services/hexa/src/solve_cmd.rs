@@ -138,6 +138,7 @@ pub fn solve(
         last_command: Input::from(problem.last_command),
         reference: &reference,
         obstacles: &problem.obstacles,
+        paths: &[],
     };
     let result = nmpc
         .tick(&input, Deadline::IterationsOnly)

@@ -18,7 +18,7 @@ use crate::evaluate;
 use crate::globalisation::{self, Merit};
 use crate::iterate::Iterate;
 use crate::margin::{Margin, Observation};
-use crate::obstacles::{ObstacleConstraints, ObstacleEstimate};
+use crate::obstacles::{ObstacleConstraints, ObstacleEstimate, ObstaclePath, Sphere};
 use crate::ocp_qp::{OcpQp, OcpQpDims, OcpQpSolution, QpBackend};
 use crate::outcome::{CommandMode, Telemetry, TickOutcome};
 use crate::plan::Plan;
@@ -49,6 +49,9 @@ pub struct TickInput<'a> {
     pub reference: &'a [Pose],
     /// The obstacles as last measured.
     pub obstacles: &'a [ObstacleEstimate],
+    /// Movers whose future is announced (other vehicles' plans): kept out of like the
+    /// obstacles, at the centres their paths give.
+    pub paths: &'a [ObstaclePath<'a>],
 }
 
 /// A tick's reference and obstacles posed after the dead time.
@@ -175,6 +178,8 @@ pub struct Nmpc {
     short_sides_wait: usize,
     previous: PreviousJacobians,
     obstacles: ObstacleConstraints,
+    /// The tick's obstacles and paths predicted at its sample times.
+    spheres: Vec<Sphere>,
     /// The disturbance the estimator infers, carried by this tick's prediction.
     disturbance: Disturbance,
     margin: Margin,
@@ -229,6 +234,7 @@ impl Nmpc {
             next_side: 0,
             short_sides_wait: 0,
             obstacles: ObstacleConstraints::new(n, m, settings.margin.between_samples),
+            spheres: Vec::new(),
             disturbance: Disturbance::zeros(),
             margin: Margin::new(settings.margin, n, settings.sample_time_s),
             dead_time: DeadTime::new(settings.dead_time),
@@ -301,6 +307,14 @@ impl Nmpc {
         shifted: &mut Shifted,
     ) -> Result<TickResult, TickError> {
         let input = &self.filter(input, shifted);
+        crate::obstacles::predict_spheres(
+            &mut self.spheres,
+            input.obstacles,
+            input.paths,
+            input.time_s,
+            self.settings.sample_time_s,
+            self.settings.horizon,
+        );
         self.in_force.warm_start(
             &mut self.guess,
             input,
@@ -319,8 +333,10 @@ impl Nmpc {
             return Err(TickError::PredictionDiverged { stage });
         }
         transcription::write_costs(&mut self.qp, &self.settings, input, &mut self.ref_pose);
-        let rejected = input.obstacles.iter().filter(|o| !o.is_valid()).count() as u32;
-        self.slots_afresh(input);
+        let rejected = (input.obstacles.iter().filter(|o| !o.is_valid()).count()
+            + input.paths.iter().filter(|p| p.check().is_err()).count())
+            as u32;
+        self.slots_afresh();
         let mut telemetry = Telemetry {
             obstacles_considered: self.obstacles.len() as u32,
             obstacles_rejected: rejected,
@@ -329,7 +345,7 @@ impl Nmpc {
             ..Telemetry::before_solve()
         };
         self.linearise();
-        let mut have_iterate = self.sqp(input, deadline, started, &mut telemetry);
+        let mut have_iterate = self.sqp(deadline, started, &mut telemetry);
         if have_iterate {
             self.try_other_sides(input, deadline, started, &mut telemetry);
         } else if self.settings.explore_sides > 0 {
@@ -357,6 +373,7 @@ impl Nmpc {
                 &self.in_force.plan,
                 &self.ref_pose,
                 input,
+                &self.spheres,
                 &self.settings,
                 &self.margin,
             );
@@ -418,7 +435,7 @@ impl Nmpc {
             self.guess.clone_from(&self.origin);
             self.obstacles.move_to_side(slot, side, &mut self.guess.x);
             self.guess.x[0] = input.state;
-            self.slots_afresh(input);
+            self.slots_afresh();
             self.linearise();
             let mut side_telemetry = Telemetry {
                 outcome: TickOutcome::SolverFailure,
@@ -427,7 +444,7 @@ impl Nmpc {
                 ..*telemetry
             };
             side_telemetry.sides_tried += 1;
-            let solved = self.sqp(input, deadline, started, &mut side_telemetry);
+            let solved = self.sqp(deadline, started, &mut side_telemetry);
             telemetry.sqp_iterations = side_telemetry.sqp_iterations;
             telemetry.qp_iterations = side_telemetry.qp_iterations;
             telemetry.qp_failures = side_telemetry.qp_failures;
@@ -476,7 +493,15 @@ impl Nmpc {
         plan.disturbance = self.disturbance;
         plan.x[0] = input.state;
         plan.roll_out(&self.model, &self.rk);
-        evaluate::evaluate(plan, &self.ref_pose, input, &self.settings, &self.margin).cost
+        evaluate::evaluate(
+            plan,
+            &self.ref_pose,
+            input,
+            &self.spheres,
+            &self.settings,
+            &self.margin,
+        )
+        .cost
     }
 
     /// Refuses what no tick can be attempted on.
@@ -566,29 +591,26 @@ impl Nmpc {
             last_command,
             reference: &shifted.reference,
             obstacles: &shifted.obstacles,
+            paths: input.paths,
         }
     }
 
     /// Gives every slot afresh along the guess (a new start: the warm start, or another side)
     /// and sets the slacks that meet the rows there.
-    fn slots_afresh(&mut self, input: &TickInput<'_>) {
+    fn slots_afresh(&mut self) {
         self.obstacles.clear();
-        self.choose_obstacles(input);
+        self.choose_obstacles();
         self.obstacles
             .initial_slacks(&self.guess.x, &mut self.guess.s);
     }
 
     /// Gives the obstacle slots at the current iterate; true when the set changed.
-    fn choose_obstacles(&mut self, input: &TickInput<'_>) -> bool {
+    fn choose_obstacles(&mut self) -> bool {
         let margin = &self.margin;
         let r_safe = self.settings.safety_radius_m;
-        self.obstacles.choose(
-            input.obstacles,
-            &self.guess.x,
-            input.time_s,
-            self.settings.sample_time_s,
-            |o, k| margin.required(o, r_safe, k),
-        )
+        self.obstacles.choose(&self.spheres, &self.guess.x, |o, k| {
+            margin.required_sphere(o, r_safe, k)
+        })
     }
 
     /// Linearises the dynamics and the obstacle rows at the current iterate; returns the
@@ -609,13 +631,7 @@ impl Nmpc {
 
     /// The SQP iterations of a tick, from the QP linearised at the warm start; true when at
     /// least one QP gave an iterate (the guess then holds the last one).
-    fn sqp(
-        &mut self,
-        input: &TickInput<'_>,
-        deadline: Deadline,
-        started: Instant,
-        telemetry: &mut Telemetry,
-    ) -> bool {
+    fn sqp(&mut self, deadline: Deadline, started: Instant, telemetry: &mut Telemetry) -> bool {
         let mut have_iterate = false;
         let mut last_qp_time = 0.0;
         for iter in 0..self.settings.max_sqp_iterations {
@@ -653,7 +669,7 @@ impl Nmpc {
                 globalisation::line_search(&merit, &self.sol, &mut self.guess, &mut self.trial);
             telemetry.min_step = telemetry.min_step.min(alpha);
             self.previous.keep(&mut self.qp);
-            let slots_changed = self.choose_obstacles(input);
+            let slots_changed = self.choose_obstacles();
             if slots_changed {
                 self.obstacles
                     .refresh_slacks(&self.guess.x, &mut self.guess.s);

@@ -2,10 +2,11 @@
 //! (tracking, inputs, and the L1 penalty of any clearance shortfall), the largest shortfall
 //! `max(0, rᵢₖ − ‖pₖ − oᵢ(tₖ)‖)` (`rᵢₖ = rᵢ + r_safe + mₖ + m_{i,k}`, the stage's margin and
 //! the obstacle's own, without the chord term) and the smallest clearance `‖pₖ − oᵢ(tₖ)‖ − radiusᵢ` over
-//! every valid obstacle (not only those that held a slot).
+//! every valid obstacle and path (not only those that held a slot).
 
 use crate::controller::{Pose, TickInput};
 use crate::margin::Margin;
+use crate::obstacles::Sphere;
 use crate::plan::Plan;
 use crate::settings::NmpcSettings;
 use hexa_model::NU;
@@ -18,14 +19,17 @@ pub(crate) struct PlanFigures {
     pub min_clearance: f64,
 }
 
-/// Measures `plan` against the tick's reference poses and obstacles.
+/// Measures `plan` (made at `input`'s time) against the tick's reference poses and its
+/// spheres (the usable obstacles and paths, predicted at the plan's sample times).
 pub(crate) fn evaluate(
     plan: &Plan,
     ref_pose: &[Pose],
     input: &TickInput<'_>,
+    spheres: &[Sphere],
     s: &NmpcSettings,
     margin: &Margin,
 ) -> PlanFigures {
+    debug_assert!((plan.t0_s - input.time_s).abs() < 1e-9);
     let n = s.horizon;
     let mut cost = 0.0;
     let mut violation: f64 = 0.0;
@@ -41,10 +45,9 @@ pub(crate) fn evaluate(
             cost += 0.5 * w[i] * e * e;
         }
         let p = plan.x[k].fixed_rows::<3>(0).into_owned();
-        let t = plan.t0_s + k as f64 * s.sample_time_s;
-        for o in input.obstacles.iter().filter(|o| o.is_valid()) {
-            let dist = (p - o.predict(t, input.time_s)).norm();
-            let required = margin.required(o, s.safety_radius_m, k);
+        for o in spheres {
+            let dist = (p - o.centres[k]).norm();
+            let required = margin.required_sphere(o, s.safety_radius_m, k);
             let short = (required - dist).max(0.0);
             violation = violation.max(short);
             cost += s.slack_penalty * short;

@@ -9,7 +9,8 @@
 //!      ‖pₖ − oⱼ(tₖ)‖ ≥ rⱼ + r_safe + mₖ + σⱼₖ − sₖⱼ,  sₖⱼ ≥ 0   (k = 1..N)
 //! ```
 //! with the **true distance** (not the paper's squared one), obstacles `oⱼ(t)` extrapolated
-//! from their measured velocity, and an exact L1 penalty `ρ` on the slacks so every QP is
+//! from their measured velocity (and the acceleration their reports show, [`obstacle_motion`])
+//! or read off an announced path (another vehicle's plan, [`ObstaclePath`]), and an exact L1 penalty `ρ` on the slacks so every QP is
 //! feasible (the hard-constrained problem is not, under noise). `F` carries the disturbance
 //! the estimator infers (offset-free prediction, [`estimator`]); the margin `mₖ` is derived
 //! each tick from the noise seen and the recent prediction residuals ([`margin`]), `σⱼₖ` is the
@@ -63,7 +64,7 @@ pub use dead_time::DeadTimeSettings;
 pub use estimator::{EstimatorSettings, GroupStd, StateEstimator};
 pub use margin::MarginSettings;
 pub use obstacle_motion::ObstaclePrediction;
-pub use obstacles::{ObstacleError, ObstacleEstimate};
+pub use obstacles::{ObstacleError, ObstacleEstimate, ObstaclePath};
 pub use outcome::{CommandMode, Telemetry, TickOutcome};
 pub use plan::{Plan, project_inputs};
 pub use riccati::RiccatiBackend;

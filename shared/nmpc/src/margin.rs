@@ -29,7 +29,7 @@
 //! ([`ObstacleConstraints`](crate::obstacles::ObstacleConstraints)), from the planned motion.
 
 use crate::obstacle_motion::{ObstacleMotion, ObstaclePrediction};
-use crate::obstacles::ObstacleEstimate;
+use crate::obstacles::{ObstacleEstimate, Sphere};
 use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
 use serde::{Deserialize, Serialize};
 
@@ -236,6 +236,12 @@ impl Margin {
     /// term: `rᵢ + r_safe + mₖ + m_{i,k}`.
     pub(crate) fn required(&self, o: &ObstacleEstimate, safety_radius_m: f64, k: usize) -> f64 {
         o.radius + safety_radius_m + self.stage(k) + self.obstacle(o.id, k)
+    }
+
+    /// The same for a sphere of the tick: a reported obstacle adds its own `m_{i,k}`, a path
+    /// none.
+    pub(crate) fn required_sphere(&self, o: &Sphere, safety_radius_m: f64, k: usize) -> f64 {
+        o.radius + safety_radius_m + self.stage(k) + o.track.map_or(0.0, |id| self.obstacle(id, k))
     }
 
     /// `m_{i,k}` of the obstacle with `id` (0 for one not seen before).

@@ -126,28 +126,145 @@ impl std::fmt::Display for ObstacleError {
 
 impl std::error::Error for ObstacleError {}
 
-/// Fills `chosen` with the indices of the (at most `slots`) obstacles that come closest to the
-/// predicted positions `path[k]` at times `times[k]`, nearest first. Invalid obstacles are
-/// skipped. `scratch` is reused to avoid allocation.
-pub fn select_nearest(
+/// A mover whose future is announced instead of extrapolated — another vehicle's plan: its
+/// centre at `start_s + i dt_s` is `positions[i]`. Between points the centre moves on the
+/// straight segment; before the first it is at the first, and after the last it stays at the
+/// last (a vehicle whose plan has run out is taken to hover where the plan ended).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstaclePath<'a> {
+    /// Radius `r_i` \[m\] (the vehicle's own; the planner adds `r_safe` and its margin).
+    pub radius: f64,
+    /// Time of the first point \[s\].
+    pub start_s: f64,
+    /// Time between points \[s\].
+    pub dt_s: f64,
+    /// The centres \[m\].
+    pub positions: &'a [[f64; 3]],
+}
+
+impl ObstaclePath<'_> {
+    /// The centre at time `t`.
+    pub fn centre(&self, t: f64) -> Vector3<f64> {
+        let Some(last) = self.positions.last() else {
+            return Vector3::zeros();
+        };
+        let u = (t - self.start_s) / self.dt_s;
+        if u.is_nan() || u <= 0.0 {
+            return Vector3::from(self.positions[0]);
+        }
+        let i = u.floor() as usize;
+        if i + 1 >= self.positions.len() {
+            return Vector3::from(*last);
+        }
+        let (a, b) = (
+            Vector3::from(self.positions[i]),
+            Vector3::from(self.positions[i + 1]),
+        );
+        a + (b - a) * (u - i as f64)
+    }
+
+    /// The first field that makes the path unusable (`path.positions`, `path.dt_s`,
+    /// `path.radius`, `path.start_s`).
+    pub fn check(&self) -> Result<(), ObstacleError> {
+        let range = crate::controller::WORKING_RANGE;
+        let bad = |v: &f64| !(v.is_finite() && v.abs() <= range);
+        if self.positions.is_empty() {
+            return Err(ObstacleError::new("path.positions", 0, 0.0));
+        }
+        for p in self.positions {
+            if let Some(i) = p.iter().position(bad) {
+                return Err(ObstacleError::new("path.positions", i, p[i]));
+            }
+        }
+        if bad(&self.dt_s) || self.dt_s <= 0.0 {
+            return Err(ObstacleError::new("path.dt_s", 0, self.dt_s));
+        }
+        if bad(&self.radius) || self.radius < 0.0 {
+            return Err(ObstacleError::new("path.radius", 0, self.radius));
+        }
+        if bad(&self.start_s) {
+            return Err(ObstacleError::new("path.start_s", 0, self.start_s));
+        }
+        Ok(())
+    }
+}
+
+/// An obstacle as one tick sees it: its radius and its predicted centre at each of the
+/// horizon's sample times (index `k`, 0..=N), whether reported (extrapolated) or announced (a
+/// path).
+#[derive(Debug, Clone)]
+pub(crate) struct Sphere {
+    /// The id of a reported obstacle, whose prediction residuals give it a margin of its own;
+    /// `None` for a path.
+    pub track: Option<u32>,
+    pub radius: f64,
+    pub centres: Vec<Vector3<f64>>,
+}
+
+/// Refills `spheres` with the usable `obstacles` and `paths` predicted at `time_s + k t_s`,
+/// `k = 0..=n` (reusing the allocations); the unusable ones are left out.
+pub(crate) fn predict_spheres(
+    spheres: &mut Vec<Sphere>,
     obstacles: &[ObstacleEstimate],
+    paths: &[ObstaclePath<'_>],
+    time_s: f64,
+    sample_time_s: f64,
+    n: usize,
+) {
+    let times = (0..=n).map(|k| time_s + k as f64 * sample_time_s);
+    let mut used = 0;
+    for o in obstacles.iter().filter(|o| o.is_valid()) {
+        let centres = reuse(spheres, &mut used, Some(o.id), o.radius);
+        centres.extend(times.clone().map(|t| o.predict(t, time_s)));
+    }
+    for p in paths.iter().filter(|p| p.check().is_ok()) {
+        let centres = reuse(spheres, &mut used, None, p.radius);
+        centres.extend(times.clone().map(|t| p.centre(t)));
+    }
+    spheres.truncate(used);
+}
+
+/// The next sphere of `spheres` (one more when all `used`), set to `track` and `radius`; its
+/// centres emptied, to be filled.
+fn reuse<'s>(
+    spheres: &'s mut Vec<Sphere>,
+    used: &mut usize,
+    track: Option<u32>,
+    radius: f64,
+) -> &'s mut Vec<Vector3<f64>> {
+    if *used == spheres.len() {
+        spheres.push(Sphere {
+            track,
+            radius,
+            centres: Vec::new(),
+        });
+    }
+    let sphere = &mut spheres[*used];
+    *used += 1;
+    sphere.track = track;
+    sphere.radius = radius;
+    sphere.centres.clear();
+    &mut sphere.centres
+}
+
+/// Fills `chosen` with the indices of the (at most `slots`) spheres that come closest to the
+/// positions `path[k]` (stage `k`, 1..=N; `path[0]` is not looked at), nearest first.
+/// `scratch` holds every sphere's clearance, nearest first.
+fn select_nearest(
+    spheres: &[Sphere],
     path: &[Vector3<f64>],
-    times: &[f64],
-    now: f64,
     slots: usize,
     scratch: &mut Vec<(f64, usize)>,
     chosen: &mut Vec<usize>,
 ) {
     scratch.clear();
     chosen.clear();
-    for (i, o) in obstacles.iter().enumerate() {
-        if !o.is_valid() {
-            continue;
-        }
+    for (i, o) in spheres.iter().enumerate() {
         let clearance = path
             .iter()
-            .zip(times)
-            .map(|(p, &t)| (p - o.predict(t, now)).norm() - o.radius)
+            .zip(&o.centres)
+            .skip(1)
+            .map(|(p, c)| (p - c).norm() - o.radius)
             .fold(f64::INFINITY, f64::min);
         scratch.push((clearance, i));
     }
@@ -191,7 +308,6 @@ pub(crate) struct ObstacleConstraints {
     nearest: Vec<usize>,
     arranged: Vec<Option<usize>>,
     path: Vec<Vector3<f64>>,
-    times: Vec<f64>,
     scratch: Vec<(f64, usize)>,
 }
 
@@ -210,13 +326,12 @@ impl ObstacleConstraints {
             nearest: Vec::with_capacity(slots),
             arranged: Vec::with_capacity(slots),
             path: vec![Vector3::zeros(); n + 1],
-            times: vec![0.0; n + 1],
             scratch: Vec::new(),
         }
     }
 
-    /// Gives the slots to the obstacles nearest to the path `x` (states at
-    /// `time_s + k t_s`) and predicts their centres over the horizon; `required(obstacle, k)`
+    /// Gives the slots to the spheres nearest to the path `x` (states at the spheres' sample
+    /// times) and takes their centres over the horizon; `required(sphere, k)`
     /// is the planned clearance `R` from that obstacle at stage `k`, to which the chord term
     /// is added. Called at the warm start and
     /// again at every SQP iterate, so the slots follow the plan as it moves: an obstacle that
@@ -226,31 +341,26 @@ impl ObstacleConstraints {
     /// ([`unslotted_shortfall`](Self::unslotted_shortfall)).
     pub(crate) fn choose(
         &mut self,
-        obstacles: &[ObstacleEstimate],
+        spheres: &[Sphere],
         x: &[State],
-        time_s: f64,
-        sample_time_s: f64,
-        required: impl Fn(&ObstacleEstimate, usize) -> f64,
+        required: impl Fn(&Sphere, usize) -> f64,
     ) -> bool {
         let n = x.len() - 1;
         for k in 0..=n {
-            self.times[k] = time_s + k as f64 * sample_time_s;
             self.path[k] = position(&x[k]);
         }
         select_nearest(
-            obstacles,
-            &self.path[1..],
-            &self.times[1..],
-            time_s,
+            spheres,
+            &self.path,
             self.slots,
             &mut self.scratch,
             &mut self.nearest,
         );
         self.unslotted_shortfall = 0.0;
         for &(_, i) in self.scratch.iter().skip(self.slots) {
-            let o = &obstacles[i];
+            let o = &spheres[i];
             for k in 1..=n {
-                let dist = (self.path[k] - o.predict(self.times[k], time_s)).norm();
+                let dist = (self.path[k] - o.centres[k]).norm();
                 let short = required(o, k) - dist;
                 self.unslotted_shortfall = self.unslotted_shortfall.max(short);
             }
@@ -287,10 +397,8 @@ impl ObstacleConstraints {
             if self.previous.get(slot) == Some(&i) {
                 continue;
             }
-            let o = &obstacles[i];
-            for k in 0..=n {
-                self.centres[slot][k] = o.predict(self.times[k], time_s);
-            }
+            let o = &spheres[i];
+            self.centres[slot].copy_from_slice(&o.centres);
             let relative = |k: usize| self.path[k] - self.centres[slot][k];
             for k in 1..=n {
                 let before = (relative(k) - relative(k - 1)).norm();
@@ -441,7 +549,9 @@ mod tests {
             radius: 0.0,
             stamp_s: Some(0.0),
         };
-        c.choose(&[o], x, 0.0, 0.1, |_, _| 1.0);
+        let mut spheres = Vec::new();
+        predict_spheres(&mut spheres, &[o], &[], 0.0, 0.1, x.len() - 1);
+        c.choose(&spheres, x, |_, _| 1.0);
         (0..x.len()).map(|k| c.required_at(0, k)).collect()
     }
 
@@ -482,5 +592,41 @@ mod tests {
                 r[k]
             );
         }
+    }
+
+    #[test]
+    fn a_path_is_followed_between_its_points_and_held_at_its_ends() {
+        let points = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 2.0, 1.0]];
+        let p = ObstaclePath {
+            radius: 0.2,
+            start_s: 10.0,
+            dt_s: 0.5,
+            positions: &points,
+        };
+        assert!(p.check().is_ok());
+        let at = |t: f64| p.centre(t);
+        assert_eq!(at(9.0), Vector3::new(0.0, 0.0, 1.0));
+        assert!((at(10.25) - Vector3::new(0.5, 0.0, 1.0)).norm() < 1e-12);
+        assert!((at(10.75) - Vector3::new(1.0, 1.0, 1.0)).norm() < 1e-12);
+        assert_eq!(at(30.0), Vector3::new(1.0, 2.0, 1.0));
+        // The spheres of a tick: the reported obstacle extrapolated, the path followed, the
+        // unusable path left out.
+        let o = ObstacleEstimate {
+            id: 4,
+            position: [0.0; 3],
+            velocity: [1.0, 0.0, 0.0],
+            acceleration: [0.0; 3],
+            radius: 0.1,
+            stamp_s: Some(10.0),
+        };
+        let broken = ObstaclePath { dt_s: 0.0, ..p };
+        assert_eq!(broken.check().map_err(|e| e.field), Err("path.dt_s"));
+        let mut spheres = Vec::new();
+        predict_spheres(&mut spheres, &[o], &[p, broken], 10.0, 0.25, 4);
+        assert_eq!(spheres.len(), 2);
+        assert_eq!(spheres[0].track, Some(4));
+        assert!((spheres[0].centres[4] - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
+        assert_eq!(spheres[1].track, None);
+        assert!((spheres[1].centres[3] - Vector3::new(1.0, 1.0, 1.0)).norm() < 1e-12);
     }
 }

@@ -69,6 +69,7 @@ fn the_obstacle_on_the_way_gets_a_slot_though_four_others_are_nearer_the_cold_st
                 last_command: Input::zeros(),
                 reference: &reference,
                 obstacles: &obstacles,
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -107,6 +108,7 @@ fn a_last_command_rounded_past_its_bound_is_projected_not_fatal() {
                 last_command: last,
                 reference: &reference,
                 obstacles: &[],
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -136,6 +138,7 @@ fn values_that_would_overflow_are_refused_with_the_field_named() {
                 last_command: Input::zeros(),
                 reference: &reference,
                 obstacles: &[],
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -194,6 +197,7 @@ b = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0
             last_command: Input::zeros(),
             reference: &reference,
             obstacles: &[],
+            paths: &[],
         },
         Deadline::IterationsOnly,
     );

@@ -49,6 +49,7 @@ fn margin_after(prediction: ObstaclePrediction, ticks: usize) -> f64 {
                     last_command,
                     reference: &reference,
                     obstacles: &[obstacle],
+                    paths: &[],
                 },
                 Deadline::IterationsOnly,
             )

@@ -147,6 +147,7 @@ fn converged_plan_meets_bounds_rates_dynamics_and_clearance(backend: QpBackendKi
         last_command: last,
         reference: &reference,
         obstacles: &obstacles,
+        paths: &[],
     };
     let r = nmpc
         .tick(&input, Deadline::IterationsOnly)
@@ -194,6 +195,7 @@ fn later_ticks_shift_the_warm_start_and_stay_feasible(backend: QpBackendKind) {
             last_command: last,
             reference: &reference,
             obstacles: &obstacles,
+            paths: &[],
         };
         let r = nmpc
             .tick(&input, Deadline::IterationsOnly)
@@ -247,6 +249,7 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_hover() {
                 last_command: Input::zeros(),
                 reference: &reference[..n],
                 obstacles: &[],
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -264,6 +267,7 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_hover() {
                     last_command: last,
                     reference: &reference[k..k + n],
                     obstacles: &[],
+                    paths: &[],
                 },
                 Deadline::IterationsOnly,
             )
@@ -284,6 +288,7 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_hover() {
                 last_command: last,
                 reference: &reference[n..2 * n],
                 obstacles: &[],
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -299,6 +304,7 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_hover() {
                 last_command: Input::zeros(),
                 reference: &reference[n + 1..2 * n + 1],
                 obstacles: &[],
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -325,6 +331,7 @@ fn bad_input_is_refused_with_a_typed_error() {
                 last_command: Input::zeros(),
                 reference: &reference,
                 obstacles: &[],
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -338,6 +345,7 @@ fn bad_input_is_refused_with_a_typed_error() {
                 last_command: Input::zeros(),
                 reference: &reference[..5],
                 obstacles: &[],
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )
@@ -366,6 +374,7 @@ fn bad_input_is_refused_with_a_typed_error() {
                 last_command: Input::zeros(),
                 reference: &reference,
                 obstacles: &bad,
+                paths: &[],
             },
             Deadline::IterationsOnly,
         )

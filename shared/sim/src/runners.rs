@@ -200,6 +200,7 @@ impl ControllerRunner {
                 last_command,
                 reference: &self.reference,
                 obstacles,
+                paths: &[],
             },
             deadline,
         )
