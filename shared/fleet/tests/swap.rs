@@ -51,6 +51,8 @@ struct Outcome {
     least: f64,
     /// The largest distance of a live vehicle from its goal at the end \[m\].
     off_goal: f64,
+    /// Every vehicle's position when the least distance was reached.
+    at_least: Vec<Vector3<f64>>,
 }
 
 /// The paper's measurement noise, uniform ±0.05 m / rad on the pose and ±0.01 on the
@@ -101,6 +103,7 @@ fn fly(
         })
         .collect();
     let mut least = f64::INFINITY;
+    let mut at_least = Vec::new();
     let ticks = (seconds / ts).round() as usize;
     let mut published: Vec<(String, Plan)> = Vec::new();
     for tick in 0..ticks {
@@ -150,7 +153,13 @@ fn fly(
                 for b in a + 1..fleet.len() {
                     let d = (fleet[a].state.fixed_rows::<3>(0) - fleet[b].state.fixed_rows::<3>(0))
                         .norm();
-                    least = least.min(d);
+                    if d < least {
+                        least = d;
+                        at_least = fleet
+                            .iter()
+                            .map(|v| v.state.fixed_rows::<3>(0).into())
+                            .collect();
+                    }
                 }
             }
         }
@@ -161,7 +170,11 @@ fn fly(
         .filter(|(i, _)| killed.is_none_or(|(k, _)| k != *i))
         .map(|(_, v)| (v.state.fixed_rows::<3>(0).into_owned() - v.to).norm())
         .fold(0.0, f64::max);
-    Outcome { least, off_goal }
+    Outcome {
+        least,
+        off_goal,
+        at_least,
+    }
 }
 
 /// `count` vehicles on a circle of `radius` at 7 m, each flying to the antipodal point.
@@ -179,7 +192,7 @@ fn antipodal(count: usize, radius: f64) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>
 const KEPT_APART: f64 = 2.0 * RADIUS + 0.4;
 
 #[test]
-fn two_vehicles_swap_head_on() {
+fn two_vehicles_meeting_head_on_pass_each_other() {
     let a = Vector3::new(-4.0, 0.0, 7.0);
     let b = Vector3::new(4.0, 0.0, 7.0);
     let o = fly(&[a, b], &[b, a], 30.0, None, None);
@@ -193,6 +206,10 @@ fn two_vehicles_swap_head_on() {
         "a vehicle ended {} m from its goal",
         o.off_goal
     );
+    // They pass each other side by side, not over one another.
+    let (y0, y1) = (o.at_least[0].y, o.at_least[1].y);
+    eprintln!("2 head-on: passed at y {y0:.3} and {y1:.3} m");
+    assert!(y0 * y1 < 0.0, "passed at y {y0} and {y1}");
 }
 
 #[test]
