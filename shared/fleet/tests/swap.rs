@@ -2,7 +2,7 @@
 //! the paper's measurement noise):
 //! each controller publishes its plan as a `Plan` message every tick, and every other vehicle
 //! takes it through [`Peers`] and plans around it on its next tick. Two vehicles swap places
-//! head-on, four and eight swap through the centre of a circle, and in one swap a controller
+//! head-on (each passing the other on its right), four and eight swap through the centre of a circle, and in one swap a controller
 //! is killed halfway (its vehicle hovers, as its watchdog makes it) while the others pass it.
 
 use hexa_fleet::{PeerSettings, Peers};
@@ -192,7 +192,7 @@ fn antipodal(count: usize, radius: f64) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>
 const KEPT_APART: f64 = 2.0 * RADIUS + 0.4;
 
 #[test]
-fn two_vehicles_meeting_head_on_pass_each_other() {
+fn two_vehicles_meeting_head_on_pass_each_other_on_the_right() {
     let a = Vector3::new(-4.0, 0.0, 7.0);
     let b = Vector3::new(4.0, 0.0, 7.0);
     let o = fly(&[a, b], &[b, a], 30.0, None, None);
@@ -206,10 +206,10 @@ fn two_vehicles_meeting_head_on_pass_each_other() {
         "a vehicle ended {} m from its goal",
         o.off_goal
     );
-    // They pass each other side by side, not over one another.
+    // Vehicle 0 flies +x, so its right is −y; vehicle 1 flies −x, its right is +y.
     let (y0, y1) = (o.at_least[0].y, o.at_least[1].y);
     eprintln!("2 head-on: passed at y {y0:.3} and {y1:.3} m");
-    assert!(y0 * y1 < 0.0, "passed at y {y0} and {y1}");
+    assert!(y0 < -0.1 && y1 > 0.1, "passed at y {y0} and {y1}");
 }
 
 #[test]

@@ -323,6 +323,7 @@ impl Nmpc {
             &self.rk,
             &self.disturbance,
         );
+        crate::obstacles::keep_right_of_paths(&mut self.spheres, &self.guess.x);
         if let Some(stage) = self
             .guess
             .x

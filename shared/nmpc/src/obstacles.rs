@@ -224,6 +224,36 @@ pub(crate) fn predict_spheres(
     spheres.truncate(used);
 }
 
+/// How far another vehicle's centre is displaced to the left of the relative motion, and its
+/// radius grown, so that the cheaper way past it is on the right \[m\].
+pub const KEEP_RIGHT_M: f64 = 0.1;
+
+/// Vehicles are passed on the right: each path sphere's centre at stage `k` is moved
+/// [`KEEP_RIGHT_M`] to the left of the relative motion there (`ẑ × t`, `t` the direction of
+/// `(pₖ₊₁ − cₖ₊₁) − (pₖ₋₁ − cₖ₋₁)` along the path `x`, horizontal) and its radius grown by as
+/// much. The grown sphere holds the true one, so nothing is given up; a pass on the left costs
+/// `2 KEEP_RIGHT_M` more room than one on the right, and a head-on pair — two vehicles whose
+/// problems mirror each other, where the side is otherwise left to rounding and the model's
+/// drift — both turn to their own right.
+pub(crate) fn keep_right_of_paths(spheres: &mut [Sphere], x: &[State]) {
+    let n = x.len() - 1;
+    for sphere in spheres.iter_mut().filter(|s| s.track.is_none()) {
+        let relative: Vec<Vector3<f64>> = (0..=n)
+            .map(|k| position(&x[k]) - sphere.centres[k])
+            .collect();
+        let mut left = Vector3::zeros();
+        for k in 0..=n {
+            let ahead = relative[(k + 1).min(n)] - relative[k.saturating_sub(1)];
+            // Where the relative motion is vertical or nil, the last direction holds.
+            if let Some(l) = Vector3::z().cross(&ahead).try_normalize(1e-9) {
+                left = l;
+            }
+            sphere.centres[k] += left * KEEP_RIGHT_M;
+        }
+        sphere.radius += KEEP_RIGHT_M;
+    }
+}
+
 /// The next sphere of `spheres` (one more when all `used`), set to `track` and `radius`; its
 /// centres emptied, to be filled.
 fn reuse<'s>(
@@ -628,5 +658,42 @@ mod tests {
         assert!((spheres[0].centres[4] - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
         assert_eq!(spheres[1].track, None);
         assert!((spheres[1].centres[3] - Vector3::new(1.0, 1.0, 1.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn another_vehicle_is_seen_to_the_left_of_the_relative_motion_and_larger() {
+        // We fly +x along y = 0; the other vehicle comes the other way on the same line.
+        let x = path((0..=4).map(|k| [k as f64 * 0.1, 0.0, 7.0]));
+        let points: Vec<[f64; 3]> = (0..=4).map(|k| [3.0 - k as f64 * 0.1, 0.0, 7.0]).collect();
+        let other = ObstaclePath {
+            radius: 0.2,
+            start_s: 0.0,
+            dt_s: 0.1,
+            positions: &points,
+        };
+        let still = ObstacleEstimate {
+            id: 2,
+            position: [1.0, 1.0, 7.0],
+            velocity: [0.0; 3],
+            acceleration: [0.0; 3],
+            radius: 0.2,
+            stamp_s: Some(0.0),
+        };
+        let mut spheres = Vec::new();
+        predict_spheres(&mut spheres, &[still], &[other], 0.0, 0.1, 4);
+        let before = spheres.clone();
+        keep_right_of_paths(&mut spheres, &x);
+        // The reported obstacle is untouched; the vehicle is moved to our left (+y) and grown
+        // by as much, so its true sphere stays inside.
+        assert_eq!(spheres[0].centres, before[0].centres);
+        assert_eq!(spheres[0].radius, before[0].radius);
+        for k in 0..=4 {
+            let moved = spheres[1].centres[k] - before[1].centres[k];
+            assert!(
+                (moved - Vector3::new(0.0, KEEP_RIGHT_M, 0.0)).norm() < 1e-12,
+                "{moved:?}"
+            );
+        }
+        assert!((spheres[1].radius - 0.2 - KEEP_RIGHT_M).abs() < 1e-12);
     }
 }
