@@ -12,6 +12,35 @@ pub enum ScenarioCommand {
     /// (moving ones crossing it while the vehicle is there), the paper's noise or none, and
     /// with --mismatch a plant unlike the controller's model (lag, dead time, drag, wind).
     Random(RandomArgs),
+    /// Write an antipodal swap: N vehicles on a circle, each flying straight through the
+    /// centre to the opposite point, all at once (the standard multi-robot benchmark).
+    Swap(SwapArgs),
+}
+
+/// `hexa scenario swap`.
+#[derive(Debug, clap::Args)]
+pub struct SwapArgs {
+    /// How many vehicles.
+    #[arg(long, default_value_t = 4)]
+    pub vehicles: usize,
+    /// The circle's radius \[m\].
+    #[arg(long, default_value_t = 4.0)]
+    pub radius: f64,
+    /// Each vehicle's own radius \[m\] (two keep 2 r + r_safe apart).
+    #[arg(long, default_value_t = 0.2)]
+    pub vehicle_radius: f64,
+    /// Measurement noise: the paper's or none.
+    #[arg(long, value_enum, default_value_t = NoiseChoice::Paper)]
+    pub noise: NoiseChoice,
+    /// Seed of the noise streams.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Folder of the model files the scenario names.
+    #[arg(long, value_name = "DIR", default_value = "deploy/models")]
+    pub models: PathBuf,
+    /// Write it here (default: stdout).
+    #[arg(long, short, value_name = "FILE")]
+    pub out: Option<PathBuf>,
 }
 
 /// What a random scenario holds; shared with `hexa bench-control`.
@@ -112,31 +141,48 @@ where
 
 /// Runs `hexa scenario`.
 pub fn run(cmd: &ScenarioCommand) -> anyhow::Result<ExitCode> {
-    match cmd {
-        ScenarioCommand::Random(args) => {
-            let file = args
-                .options
+    let (file, out, default_name) = match cmd {
+        ScenarioCommand::Random(args) => (
+            args.options
                 .request(args.seed)?
-                .generate(&args.options.models_dir()?);
-            let text = format!(
-                "# {}\n# Generated: models by absolute path.\n{}",
-                file.description,
-                toml::to_string_pretty(&file)?
-            );
-            // Parse back what is written, so a file that cannot be flown is never produced.
-            let path = args.out.as_deref().unwrap_or(Path::new("random.toml"));
-            hexa_scenario::Scenario::parse(&text, path)?;
-            match &args.out {
-                Some(out) => {
-                    std::fs::write(out, text)
-                        .with_context(|| format!("writing {}", out.display()))?;
-                    eprintln!("wrote {}", out.display());
-                }
-                None => print!("{text}"),
-            }
-            Ok(ExitCode::SUCCESS)
+                .generate(&args.options.models_dir()?),
+            &args.out,
+            "random.toml",
+        ),
+        ScenarioCommand::Swap(args) => {
+            let request = hexa_scenario::SwapScenario {
+                vehicles: args.vehicles,
+                radius_m: args.radius,
+                vehicle_radius_m: args.vehicle_radius,
+                paper_noise: args.noise == NoiseChoice::Paper,
+                seed: args.seed,
+            };
+            request.validate().map_err(anyhow::Error::msg)?;
+            let models = std::fs::canonicalize(&args.models).with_context(|| {
+                format!(
+                    "--models {}: no such folder (run from the repository, or name it)",
+                    args.models.display()
+                )
+            })?;
+            (request.generate(&models), &args.out, "swap.toml")
         }
+    };
+    let text = format!(
+        "# {}\n# Generated: models by absolute path.\n{}",
+        file.description,
+        toml::to_string_pretty(&file)?
+    );
+    // Parse back what is written, so a file that cannot be flown is never produced.
+    let path = out.as_deref().unwrap_or(Path::new(default_name));
+    hexa_scenario::Scenario::parse(&text, path)?;
+    match out {
+        Some(out) => {
+            std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
+            eprintln!("wrote {}", out.display());
+        }
+        None => print!("{text}"),
     }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Parses `A..B` (B excluded) into the seeds it names.

@@ -42,6 +42,9 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
         scenario.spec.run.seed = seed;
     }
     let quiet = args.quiet;
+    if scenario.is_fleet() {
+        return run_fleet(args, &scenario);
+    }
     let result = hexa_sim::run_lockstep(&scenario, |p| {
         if !quiet {
             eprint!(
@@ -109,6 +112,81 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
         }
         std::fs::write(path, out)
             .with_context(|| format!("writing ticks to {}", path.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `hexa sim` on a fleet scenario: every vehicle's figures, and how close any two came.
+fn run_fleet(args: &SimArgs, scenario: &Scenario) -> anyhow::Result<ExitCode> {
+    if args.out.is_some() || args.ticks_csv.is_some() || args.trajectory_csv.is_some() {
+        anyhow::bail!(
+            "{}: a fleet scenario ([[vehicles]]) writes --json only; --out, --ticks-csv and \
+             --trajectory-csv are for one vehicle",
+            args.scenario.display()
+        );
+    }
+    let quiet = args.quiet;
+    let result = hexa_sim::run_fleet_lockstep(scenario, |p| {
+        if !quiet {
+            eprint!("\r  t = {:6.1} / {:.0} s ", p.t_s, p.duration_s);
+            let _ = std::io::stderr().flush();
+        }
+    })?;
+    if !quiet {
+        eprintln!();
+    }
+    println!(
+        "scenario {}: {} vehicles, {:.1} s simulated",
+        scenario.spec.name,
+        result.vehicles.len(),
+        scenario.spec.run.duration_s
+    );
+    println!(
+        "vehicle   rmse [m]  at goal [m]  obstacle clearance [m]  obstacle violations  solve p50 / p99 [ms]"
+    );
+    for v in &result.vehicles {
+        let m = &v.metrics;
+        println!(
+            "{:<9} {:>8.4}  {:>11.3}  {:>22}  {:>19}  {:>8.3} / {:.3}",
+            v.id,
+            m.rmse_pos_m,
+            v.goal_error_m,
+            m.min_clearance_m
+                .map_or_else(|| "-".to_string(), |c| format!("{c:.3}")),
+            m.safety_violations,
+            m.solve_ms.p50,
+            m.solve_ms.p99
+        );
+    }
+    println!(
+        "separation  least {:.3} m between two centres (must keep {:.3} m: 2 r + r_safe)   violations {} substeps   plans refused {}",
+        result.least_separation_m,
+        result.required_separation_m,
+        result.separation_violations,
+        result.plans_refused
+    );
+    if let Some(path) = &args.json {
+        let vehicles: Vec<_> = result
+            .vehicles
+            .iter()
+            .map(|v| {
+                serde_json::json!({
+                    "id": v.id,
+                    "goal_error_m": v.goal_error_m,
+                    "metrics": v.metrics,
+                })
+            })
+            .collect();
+        let text = serde_json::to_string_pretty(&serde_json::json!({
+            "scenario": scenario.spec.name,
+            "least_separation_m": result.least_separation_m,
+            "required_separation_m": result.required_separation_m,
+            "separation_violations": result.separation_violations,
+            "plans_refused": result.plans_refused,
+            "vehicles": vehicles,
+        }))?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("writing metrics to {}", path.display()))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -619,3 +619,78 @@ fn bench_control_flies_other_nmpc_settings_and_refuses_a_bad_file_by_name() {
         assert!(out.stdout.is_empty(), "{name}: flew before refusing");
     }
 }
+
+#[test]
+fn swaps_of_four_and_eight_vehicles_with_the_papers_noise_keep_apart_and_arrive() {
+    let dir = tmp("swap");
+    for vehicles in ["4", "8"] {
+        let file = dir.join(format!("swap{vehicles}.toml"));
+        let json = dir.join(format!("swap{vehicles}.json"));
+        let out = hexa()
+            .args([
+                "scenario",
+                "swap",
+                "--vehicles",
+                vehicles,
+                "--noise",
+                "paper",
+                "--out",
+            ])
+            .arg(&file)
+            .output()
+            .expect("runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let out = hexa()
+            .arg("sim")
+            .arg(&file)
+            .args(["-q", "--json"])
+            .arg(&json)
+            .output()
+            .expect("runs");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(text.contains("separation  least"), "{text}");
+        let figures: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+        assert_eq!(figures["separation_violations"], 0, "{vehicles}: {text}");
+        let least = figures["least_separation_m"].as_f64().expect("number");
+        assert!(least >= 0.8, "{vehicles}: least separation {least}");
+        let fleet = figures["vehicles"].as_array().expect("vehicles");
+        assert_eq!(fleet.len().to_string(), vehicles);
+        for v in fleet {
+            let off = v["goal_error_m"].as_f64().expect("number");
+            assert!(
+                off < 0.1,
+                "{vehicles}: {} ended {off} m from its goal",
+                v["id"]
+            );
+        }
+    }
+    // A request that cannot be flown is refused by its option; a fleet file with an id given
+    // twice by its field.
+    let out = hexa()
+        .args(["scenario", "swap", "--vehicles", "16", "--radius", "1"])
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--radius"), "{err}");
+    let twice = dir.join("twice.toml");
+    let text = std::fs::read_to_string(dir.join("swap4.toml"))
+        .expect("swap file")
+        .replace("id = \"uav1\"", "id = \"uav0\"");
+    std::fs::write(&twice, text).expect("write");
+    let out = hexa().arg("sim").arg(&twice).output().expect("runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("vehicles") && err.contains("uav0"),
+        "{err}"
+    );
+}

@@ -52,6 +52,17 @@ pub struct NoiseSpec {
 }
 
 impl NoiseSpec {
+    /// The paper's: uniform ±0.05 on the pose (m, rad), ±0.01 on the velocities.
+    pub fn paper() -> Self {
+        let u = |half_width| Noise::Uniform { half_width };
+        Self {
+            position: u(0.05),
+            yaw: u(0.05),
+            velocity: u(0.01),
+            yaw_rate: u(0.01),
+        }
+    }
+
     /// Checks every group.
     pub fn validate(&self) -> Result<(), String> {
         self.position.validate("position")?;

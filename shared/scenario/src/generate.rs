@@ -12,7 +12,7 @@
 
 use crate::obstacles::Axis;
 use crate::{
-    ControllerSpec, InitialSpec, MismatchSpec, Motion, Noise, NoiseSpec, ObstacleSpec, PlantSpec,
+    ControllerSpec, InitialSpec, MismatchSpec, Motion, NoiseSpec, ObstacleSpec, PlantSpec,
     Reference, RunSpec, ScenarioFile, SineSum, SineTerm, WindSpec,
 };
 use hexa_nmpc::NmpcSettings;
@@ -199,13 +199,7 @@ impl RandomScenario {
             (MismatchSpec::default(), 0.0, WindSpec::default())
         };
         let noise = if self.paper_noise {
-            let u = |half_width| Noise::Uniform { half_width };
-            NoiseSpec {
-                position: u(0.05),
-                yaw: u(0.05),
-                velocity: u(0.01),
-                yaw_rate: u(0.01),
-            }
+            NoiseSpec::paper()
         } else {
             NoiseSpec::default()
         };
@@ -245,6 +239,7 @@ impl RandomScenario {
             reference,
             obstacles,
             excitation: None,
+            vehicles: Vec::new(),
         }
     }
 }

@@ -10,12 +10,14 @@
 #![warn(missing_docs)]
 
 mod disturbances;
+mod fleet;
 mod generate;
 mod mismatch;
 mod obstacles;
 mod reference;
 
 pub use disturbances::{Noise, NoiseSpec, WindSpec};
+pub use fleet::{SwapScenario, VehicleSpec};
 pub use generate::{Draw, RandomScenario};
 pub use hexa_sysid::{ExcitationSpec, SignalKind};
 pub use mismatch::MismatchSpec;
@@ -181,6 +183,10 @@ pub struct ScenarioFile {
     /// The excitation signal, for `controller.mode = "excitation"` (defaults when absent).
     #[serde(default)]
     pub excitation: Option<ExcitationSpec>,
+    /// A fleet: one vehicle per entry, each inheriting `[initial]` and `[reference]` unless it
+    /// gives its own (empty: the one vehicle of `[initial]` and `[reference]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vehicles: Vec<VehicleSpec>,
 }
 
 /// A loaded, validated scenario with its models.
@@ -252,6 +258,35 @@ impl Scenario {
     pub fn substeps_per_period(&self) -> usize {
         (self.spec.run.period_s / self.spec.run.plant_substep_s).round() as usize
     }
+
+    /// True when the scenario is a fleet (`[[vehicles]]`).
+    pub fn is_fleet(&self) -> bool {
+        !self.spec.vehicles.is_empty()
+    }
+
+    /// Each vehicle of a fleet as a scenario of its own, with its id: its initial state and
+    /// reference (inherited where it gives none), everything else shared; vehicle `i`'s noise
+    /// streams are seeded `seed + i`, so the vehicles' sensors are independent.
+    pub fn vehicles(&self) -> Vec<(String, Scenario)> {
+        self.spec
+            .vehicles
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let mut one = self.clone();
+                one.spec.vehicles.clear();
+                one.spec.name = format!("{} {}", self.spec.name, v.id);
+                if let Some(initial) = v.initial {
+                    one.spec.initial = initial;
+                }
+                if let Some(reference) = &v.reference {
+                    one.spec.reference = reference.clone();
+                }
+                one.spec.run.seed = self.spec.run.seed.wrapping_add(i as u64);
+                (v.id.clone(), one)
+            })
+            .collect()
+    }
 }
 
 impl ScenarioFile {
@@ -318,6 +353,17 @@ impl ScenarioFile {
         ids.sort_unstable();
         if ids.windows(2).any(|w| w[0] == w[1]) {
             return Err("obstacles: ids must be unique".into());
+        }
+        for (i, v) in self.vehicles.iter().enumerate() {
+            v.validate(i)?;
+        }
+        let mut names: Vec<&str> = self.vehicles.iter().map(|v| v.id.as_str()).collect();
+        names.sort_unstable();
+        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!("vehicles: id {:?} is given twice", w[0]));
+        }
+        if !self.vehicles.is_empty() && self.controller.mode != ControllerMode::Nmpc {
+            return Err("vehicles: a fleet flies with controller.mode = \"nmpc\"".into());
         }
         Ok(())
     }

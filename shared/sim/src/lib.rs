@@ -10,6 +10,7 @@
 
 mod closed_loop;
 mod external;
+mod fleet;
 mod metrics;
 mod model_comparison;
 mod plant;
@@ -21,6 +22,7 @@ pub use closed_loop::{
     run_lockstep, run_lockstep_with,
 };
 pub use external::ExternalController;
+pub use fleet::{FleetResult, VehicleRun, run_fleet_lockstep};
 pub use metrics::{ControlLoopLatency, Metrics, MetricsAccumulator, SolveTimes};
 pub use model_comparison::{ModelComparison, ModelRow, compare_models};
 pub use plant::{Plant, TrueSample};

@@ -7,8 +7,8 @@ use crate::plant::{Plant, TrueSample};
 use crate::random::{MeasurementNoise, Wind};
 use hexa_model::{Input, State};
 use hexa_nmpc::{
-    CommandMode, Deadline, Nmpc, ObstacleEstimate, Pose, Telemetry, TickError, TickInput,
-    TickOutcome, TickResult,
+    CommandMode, Deadline, Nmpc, ObstacleEstimate, ObstaclePath, Pose, Telemetry, TickError,
+    TickInput, TickOutcome, TickResult,
 };
 use hexa_scenario::{ControllerMode, Scenario};
 use hexa_sysid::{Excitation, InputLimits};
@@ -180,6 +180,19 @@ impl ControllerRunner {
         obstacles: &[ObstacleEstimate],
         deadline: Deadline,
     ) -> Result<TickResult, TickError> {
+        self.tick_among(t, measured, last_command, obstacles, &[], deadline)
+    }
+
+    /// One tick as [`tick`](Self::tick), among other vehicles whose plans are `paths`.
+    pub fn tick_among(
+        &mut self,
+        t: f64,
+        measured: State,
+        last_command: Input,
+        obstacles: &[ObstacleEstimate],
+        paths: &[ObstaclePath<'_>],
+        deadline: Deadline,
+    ) -> Result<TickResult, TickError> {
         if let Some(ex) = &self.excitation {
             if measured.iter().any(|v| !v.is_finite()) {
                 return Err(TickError::NonFiniteState);
@@ -200,7 +213,7 @@ impl ControllerRunner {
                 last_command,
                 reference: &self.reference,
                 obstacles,
-                paths: &[],
+                paths,
             },
             deadline,
         )
