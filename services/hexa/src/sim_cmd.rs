@@ -21,7 +21,8 @@ pub struct SimArgs {
     #[arg(long, value_name = "FILE")]
     pub ticks_csv: Option<PathBuf>,
     /// Write the run's MCAP log (the logger service's topics and channels) to DIR/log.mcap,
-    /// and its report next to it.
+    /// and its report next to it; for a fleet, the top view of every path and the least
+    /// distance between two vehicles over time (fleet_top, separation: PNG and SVG).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// With --out: write the log only, no report.
@@ -118,10 +119,10 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
 
 /// `hexa sim` on a fleet scenario: every vehicle's figures, and how close any two came.
 fn run_fleet(args: &SimArgs, scenario: &Scenario) -> anyhow::Result<ExitCode> {
-    if args.out.is_some() || args.ticks_csv.is_some() || args.trajectory_csv.is_some() {
+    if args.ticks_csv.is_some() || args.trajectory_csv.is_some() {
         anyhow::bail!(
-            "{}: a fleet scenario ([[vehicles]]) writes --json only; --out, --ticks-csv and \
-             --trajectory-csv are for one vehicle",
+            "{}: a fleet scenario ([[vehicles]]) writes --json and --out (figures); \
+             --ticks-csv and --trajectory-csv are for one vehicle",
             args.scenario.display()
         );
     }
@@ -165,6 +166,12 @@ fn run_fleet(args: &SimArgs, scenario: &Scenario) -> anyhow::Result<ExitCode> {
         result.separation_violations,
         result.plans_refused
     );
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for path in hexa_report::write_fleet_figures(&result, dir)? {
+            println!("figure: {}", path.display());
+        }
+    }
     if let Some(path) = &args.json {
         let vehicles: Vec<_> = result
             .vehicles

@@ -644,11 +644,14 @@ fn swaps_of_four_and_eight_vehicles_with_the_papers_noise_keep_apart_and_arrive(
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
+        let figures_dir = dir.join(format!("figures{vehicles}"));
         let out = hexa()
             .arg("sim")
             .arg(&file)
             .args(["-q", "--json"])
             .arg(&json)
+            .arg("--out")
+            .arg(&figures_dir)
             .output()
             .expect("runs");
         let text = String::from_utf8_lossy(&out.stdout);
@@ -658,6 +661,15 @@ fn swaps_of_four_and_eight_vehicles_with_the_papers_noise_keep_apart_and_arrive(
             String::from_utf8_lossy(&out.stderr)
         );
         assert!(text.contains("separation  least"), "{text}");
+        for figure in [
+            "fleet_top.svg",
+            "fleet_top.png",
+            "separation.svg",
+            "separation.png",
+        ] {
+            let size = std::fs::metadata(figures_dir.join(figure)).map_or(0, |m| m.len());
+            assert!(size > 1000, "{vehicles}: {figure} has {size} bytes");
+        }
         let figures: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
         assert_eq!(figures["separation_violations"], 0, "{vehicles}: {text}");

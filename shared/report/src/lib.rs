@@ -20,6 +20,7 @@ mod error;
 mod export;
 mod fig_clearance;
 mod fig_commands;
+mod fig_fleet;
 mod fig_path;
 mod fig_solve;
 mod fig_sysid;
@@ -32,6 +33,7 @@ mod services;
 
 pub use error::ReportError;
 pub use export::{columns, export_csv};
+pub use fig_fleet::write_fleet_figures;
 pub use fig_sysid::{ModelSeries, ValidationPlot, write_validation_figure};
 pub use hexa_sim::Metrics;
 pub use markdown::{write_compare, write_report};
