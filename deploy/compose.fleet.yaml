@@ -1,11 +1,16 @@
-# A fleet of four vehicles (uav0 … uav3) flying deploy/scenarios/swap-4.toml (the antipodal
-# swap: all four through the centre at once), each vehicle on a network of its own, joined to
-# the others and to the ground only through our Zenoh router (QUIC, mutual TLS, an ACL by
-# certificate identity: deploy/zenoh/router-fleet.json5 lets each vehicle publish only its own
-# keys). A vehicle is a host: its services (plant, controller onboard, bridge) share its
-# memory (iceoryx2, the `uavN-shm` holder); its bridge sends its states, plans, telemetry and
-# health out and brings the obstacles and the other vehicles' plans in. The ground runs one
-# obstacle-gen and one logger for the fleet, as Zenoh clients of the router.
+# A fleet of 4 vehicles,
+#   uav0, uav1, uav2, uav3,
+# each on a network of its own, joined to the others and to the ground only through our Zenoh
+# router (QUIC, mutual TLS, an ACL by certificate identity: deploy/zenoh/router-fleet.json5 lets
+# each vehicle publish only its own keys). A vehicle is a host: its services (plant,
+# controller onboard, bridge, a logger of its own) share its memory (iceoryx2, the `<id>-shm`
+# holder); its bridge sends its states, plans, telemetry and health out and brings the
+# obstacles and the other vehicles' plans in. The ground runs one obstacle-gen and one logger
+# for the fleet, as Zenoh clients of the router. The vehicle's own log (`<id>.mcap`) is
+# complete when the link is not: what the ground's (`fleet.mcap`) misses while the router is
+# down.
+#
+# Written by `hexa deploy fleet --vehicles 4`: edit that, not this file.
 #
 #   deploy/certs.sh deploy/certs ground uav0 uav1 uav2 uav3    # test certificates (never commit)
 #   HEXA_CERTS=$PWD/deploy/certs HEXA_LOG_DIR=$PWD/runs/fleet \
@@ -13,8 +18,7 @@
 #   hexa export runs/fleet/fleet.mcap --csv runs/fleet/csv     # one folder per vehicle
 #
 # Each plant flies the scenario in real time and exits when it ends; `docker-compose down`
-# stops the rest. Written for these four ids (a larger fleet repeats a uavN block here and in
-# the router's ACL).
+# stops the rest.
 
 x-service: &service
   image: ${HEXA_IMAGE:-hexa:local}
@@ -79,6 +83,14 @@ services:
     ipc: "service:uav0-shm"
     network_mode: none
     depends_on: [uav0-shm]
+  uav0-logger:
+    <<: *service
+    command: ["logger", "--out", "/log/uav0.mcap", "--scenario", *scenario, "--vehicle", "uav0",
+              "--config", "/etc/hexa/services/default.toml"]
+    volumes: [uav0-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    ipc: "service:uav0-shm"
+    network_mode: none
+    depends_on: [uav0-shm]
   uav0-plant:
     <<: *service
     command: ["plant-sim", "--scenario", *scenario, "--vehicle", "uav0",
@@ -86,7 +98,7 @@ services:
     volumes: [uav0-iox:/tmp/iceoryx2]
     ipc: "service:uav0-shm"
     network_mode: none
-    depends_on: [uav0-shm, uav0-bridge, uav0-controller, obstacle-gen, logger]
+    depends_on: [uav0-shm, uav0-bridge, uav0-controller, uav0-logger, obstacle-gen, logger]
 
   # ---- uav1 ---------------------------------------------------------------------------------
   uav1-shm:
@@ -112,6 +124,14 @@ services:
     ipc: "service:uav1-shm"
     network_mode: none
     depends_on: [uav1-shm]
+  uav1-logger:
+    <<: *service
+    command: ["logger", "--out", "/log/uav1.mcap", "--scenario", *scenario, "--vehicle", "uav1",
+              "--config", "/etc/hexa/services/default.toml"]
+    volumes: [uav1-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    ipc: "service:uav1-shm"
+    network_mode: none
+    depends_on: [uav1-shm]
   uav1-plant:
     <<: *service
     command: ["plant-sim", "--scenario", *scenario, "--vehicle", "uav1",
@@ -119,7 +139,7 @@ services:
     volumes: [uav1-iox:/tmp/iceoryx2]
     ipc: "service:uav1-shm"
     network_mode: none
-    depends_on: [uav1-shm, uav1-bridge, uav1-controller, obstacle-gen, logger]
+    depends_on: [uav1-shm, uav1-bridge, uav1-controller, uav1-logger, obstacle-gen, logger]
 
   # ---- uav2 ---------------------------------------------------------------------------------
   uav2-shm:
@@ -145,6 +165,14 @@ services:
     ipc: "service:uav2-shm"
     network_mode: none
     depends_on: [uav2-shm]
+  uav2-logger:
+    <<: *service
+    command: ["logger", "--out", "/log/uav2.mcap", "--scenario", *scenario, "--vehicle", "uav2",
+              "--config", "/etc/hexa/services/default.toml"]
+    volumes: [uav2-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    ipc: "service:uav2-shm"
+    network_mode: none
+    depends_on: [uav2-shm]
   uav2-plant:
     <<: *service
     command: ["plant-sim", "--scenario", *scenario, "--vehicle", "uav2",
@@ -152,7 +180,7 @@ services:
     volumes: [uav2-iox:/tmp/iceoryx2]
     ipc: "service:uav2-shm"
     network_mode: none
-    depends_on: [uav2-shm, uav2-bridge, uav2-controller, obstacle-gen, logger]
+    depends_on: [uav2-shm, uav2-bridge, uav2-controller, uav2-logger, obstacle-gen, logger]
 
   # ---- uav3 ---------------------------------------------------------------------------------
   uav3-shm:
@@ -178,6 +206,14 @@ services:
     ipc: "service:uav3-shm"
     network_mode: none
     depends_on: [uav3-shm]
+  uav3-logger:
+    <<: *service
+    command: ["logger", "--out", "/log/uav3.mcap", "--scenario", *scenario, "--vehicle", "uav3",
+              "--config", "/etc/hexa/services/default.toml"]
+    volumes: [uav3-iox:/tmp/iceoryx2, "${HEXA_LOG_DIR:-./runs}:/log"]
+    ipc: "service:uav3-shm"
+    network_mode: none
+    depends_on: [uav3-shm]
   uav3-plant:
     <<: *service
     command: ["plant-sim", "--scenario", *scenario, "--vehicle", "uav3",
@@ -185,7 +221,7 @@ services:
     volumes: [uav3-iox:/tmp/iceoryx2]
     ipc: "service:uav3-shm"
     network_mode: none
-    depends_on: [uav3-shm, uav3-bridge, uav3-controller, obstacle-gen, logger]
+    depends_on: [uav3-shm, uav3-bridge, uav3-controller, uav3-logger, obstacle-gen, logger]
 
 networks:
   ground:

@@ -7,22 +7,24 @@
 //!   logger, the controller, obstacle-gen and the viewer killed in turn mid-flight: Docker
 //!   restarts each into the same shared memory, the new logger file holds every topic, the new
 //!   controller commands again.
-//! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
-//!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
 //!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL; on the
 //!   ground one, a ground-identity client announcing `plant-sim` is not seen by the air side
 //!   (a `ground-…` node is).
+//! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
+//!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_partition_and_rogues` — rogue containers without a certificate and with a valid
 //!   certificate of the wrong identity, then the ground network cut for 5 s, then the processes
 //!   of the ground logger, the controller, the router and both bridges killed in turn
 //!   (restarted by Docker; the vehicle hovers and resumes each time).
-//! * `fleet_compose_flies_the_swap_and_no_vehicle_speaks_for_another` —
+//! * `fleet_compose_flies_the_swap_through_a_router_crash_and_no_vehicle_speaks_for_another` —
 //!   `deploy/compose.fleet.yaml`: four vehicles (each its shared-memory holder, bridge,
-//!   controller and plant, on a network of its own) and the ground (obstacle-gen, logger) fly
-//!   the antipodal swap of 4 through the TLS router with an ACL per vehicle: 0 separation and 0
-//!   obstacle violations, every vehicle at its goal; states for uav0 published with uav1's
-//!   certificate never reach the ground's log.
+//!   controller, logger and plant, on a network of its own) and the ground (obstacle-gen,
+//!   logger) fly the antipodal swap of 4 through the TLS router with an ACL per vehicle; the
+//!   router's process is killed mid-swap and restarted by Docker: every vehicle stops while it
+//!   hears no other and flies on after; 0 separation and 0 obstacle violations (from the
+//!   vehicles' own logs, complete through the outage), every vehicle at its goal; states for
+//!   uav0 published with uav1's certificate never reach the ground's log.
 //!
 //! Each flight is the whole `paper-sim` scenario (100 s) in real time; its log must show zero
 //! safety violations and a tracking RMSE within 15 % of the lockstep figure of the same
@@ -251,11 +253,19 @@ fn rogues(d: &Deployment) {
     fn as_refs(v: &[String]) -> Vec<&str> {
         v.iter().map(String::as_str).collect()
     }
-    let nocert_run = d.docker_run(
-        "ground",
-        &nocert,
-        &as_refs(&burst("/etc/hexa/zenoh/client-nocert.json5", "hexa1")),
-    );
+    // The two refused clients wait out their connect timeouts side by side.
+    let mut plain = burst("/etc/hexa/zenoh/client-nocert.json5", "hexa1");
+    plain.extend(["--connect".into(), "tcp/router:7447".into()]);
+    let nocert_argv = burst("/etc/hexa/zenoh/client-nocert.json5", "hexa1");
+    let (nocert_run, plain_run) = std::thread::scope(|s| {
+        let nocert_run = s.spawn(|| d.docker_run("ground", &nocert, &as_refs(&nocert_argv)));
+        // Plain TCP to the router's port: no plaintext link is open (it listens on QUIC only).
+        let plain_run = s.spawn(|| d.docker_run("ground", &nocert, &as_refs(&plain)));
+        (
+            nocert_run.join().expect("the rogue without a certificate"),
+            plain_run.join().expect("the rogue over plain tcp"),
+        )
+    });
     let err = String::from_utf8_lossy(&nocert_run.stderr);
     eprintln!(
         "figure rogue without certificate: exit {:?}: {}",
@@ -266,10 +276,6 @@ fn rogues(d: &Deployment) {
         !nocert_run.status.success() && err.contains("Unable to connect"),
         "a client without a certificate joined"
     );
-    // Plain TCP to the router's port: no plaintext link is open (it listens on QUIC only).
-    let mut plain = burst("/etc/hexa/zenoh/client-nocert.json5", "hexa1");
-    plain.extend(["--connect".into(), "tcp/router:7447".into()]);
-    let plain_run = d.docker_run("ground", &nocert, &as_refs(&plain));
     eprintln!(
         "figure rogue over plain tcp: exit {:?}",
         plain_run.status.code()
@@ -308,20 +314,30 @@ fn rogues(d: &Deployment) {
     std::thread::sleep(Duration::from_secs(3));
     let client = "/etc/hexa/zenoh/client.json5";
     // The ground identity first: the positive control shows the probe's subscription is live.
-    for (id, network, vehicle) in [
-        ("ground", "ground", "probe"),
-        ("rogue", "ground", "hexa1"),
-        ("rogue", "ground", "probe"),
-        ("air", "air", "hexa1"),
-        ("air", "air", "probe"),
-    ] {
+    let fire = |(id, network, vehicle): (&str, &str, &str)| {
         let out = d.docker_run(network, &certs.join(id), &as_refs(&burst(client, vehicle)));
         assert!(
             out.status.success(),
             "{id} burst on {vehicle}: {}",
             String::from_utf8_lossy(&out.stderr)
         );
-    }
+    };
+    fire(("ground", "ground", "probe"));
+    // The wrong identities side by side (they share the flight's time with the crashes).
+    std::thread::scope(|s| {
+        let fired: Vec<_> = [
+            ("rogue", "ground", "hexa1"),
+            ("rogue", "ground", "probe"),
+            ("air", "air", "hexa1"),
+            ("air", "air", "probe"),
+        ]
+        .into_iter()
+        .map(|burst| s.spawn(move || fire(burst)))
+        .collect();
+        for burst in fired {
+            burst.join().expect("a rogue burst");
+        }
+    });
     std::thread::sleep(Duration::from_secs(2));
     // Every line is flushed as it comes: stop the probe hard (it is PID 1 without a handler).
     let _ = Command::new("docker")
@@ -433,7 +449,9 @@ fn crash_in_turn(d: &Deployment, services: &[&'static str]) -> Crashes {
         let killed = d.crash(service);
         let back = d.wait_restarted(service, 1, Duration::from_secs(60));
         out.push((service, killed, back));
-        std::thread::sleep(Duration::from_secs(7));
+        // Long enough for the loop to close again before the next kill, short enough that
+        // the last restart is well inside the 100 s flight on a loaded machine.
+        std::thread::sleep(Duration::from_secs(5));
     }
     Crashes(out)
 }
@@ -706,8 +724,45 @@ fn split_partition_and_rogues() {
     );
 }
 
+/// For a vehicle that did not end at its goal: its last 12 s, each second (where it was, what
+/// it was told, how its controller fared), so a failure says how it ended.
+fn print_last_seconds(log: &hexa_log::Log) {
+    let Some(end) = log.true_state.last().map(|s| s.stamp_s) else {
+        return;
+    };
+    for k in (0..=12).rev() {
+        let t = end - k as f64;
+        let at = |stamp: f64| stamp >= t - 1e-6;
+        let (Some(x), Some(c), Some(m)) = (
+            log.true_state.iter().find(|s| at(s.stamp_s)),
+            log.command.iter().find(|c| at(c.stamp_s)),
+            log.telemetry.iter().find(|m| at(m.stamp_s)),
+        ) else {
+            continue;
+        };
+        eprintln!(
+            "figure   t = {:6.2} s  at ({:+.3}, {:+.3}, {:+.3}) moving ({:+.3}, {:+.3}, {:+.3})  command ({:+.3}, {:+.3}, {:+.3})  outcome {} sqp {} solve {:.2} ms margin {:.3} m degraded {}",
+            x.stamp_s,
+            x.x[0],
+            x.x[1],
+            x.x[2],
+            x.x[4],
+            x.x[5],
+            x.x[6],
+            c.u[0],
+            c.u[1],
+            c.u[2],
+            m.outcome,
+            m.sqp_iterations,
+            m.solve_time_s * 1e3,
+            m.margin_m,
+            m.degraded
+        );
+    }
+}
+
 #[test]
-fn fleet_compose_flies_the_swap_and_no_vehicle_speaks_for_another() {
+fn fleet_compose_flies_the_swap_through_a_router_crash_and_no_vehicle_speaks_for_another() {
     if !docker_ready() {
         return;
     }
@@ -728,20 +783,86 @@ fn fleet_compose_flies_the_swap_and_no_vehicle_speaks_for_another() {
             String::from_utf8_lossy(&burst.stderr)
         );
     }
+    // The router crashes mid-swap and Docker restarts it. Each vehicle's loop is onboard, so
+    // its commands go on, but it hears no other vehicle: after 1 s of silence from all of them
+    // its controller stops commanding and its plant's failsafe stops it, until they are heard
+    // again.
+    let router_killed = d.crash("router");
+    let router_back = d.wait_restarted("router", 1, Duration::from_secs(60));
     for v in ids {
         let plant = d.wait_exit(&format!("{v}-plant"), Duration::from_secs(300));
         assert_eq!(plant, 0, "{v}'s plant exit code");
     }
-    d.down_all_zero(3 + 4 * ids.len());
+    d.down_after_crashes(3 + 5 * ids.len(), &["router"]);
+    let printed = std::fs::read_to_string(d.dir.join("compose.log")).expect("the compose log");
+    for v in ids {
+        let of = |service: &str, text: &str| {
+            printed
+                .lines()
+                .filter(|l| l.contains(&format!("{v}-{service}_")) && l.contains(text))
+                .count()
+        };
+        let (cut, heard) = (
+            of("controller", "no plan from any other vehicle"),
+            of("controller", "planning resumes"),
+        );
+        let (hovered, again) = (
+            of("plant", "failsafe: hover from"),
+            of("plant", "failsafe: commands again"),
+        );
+        eprintln!(
+            "figure fleet compose router crash, {v}: controller cut off {cut}×, heard the others again {heard}×; plant failsafe {hovered}×, commands again {again}×"
+        );
+        for line in printed.lines().filter(|l| {
+            l.contains(&format!("{v}-controller_"))
+                && (l.contains("planning resumes") || l.contains("no plan from any other"))
+        }) {
+            eprintln!("figure fleet compose {v}: {}", line.trim());
+        }
+        assert!(
+            cut >= 1 && heard >= 1 && hovered >= 1 && again >= 1,
+            "{v} stopped while the router was down and flew on after"
+        );
+    }
     let scenario = hexa_scenario::Scenario::load(
         &hexa_tests::stack::root().join("deploy/scenarios/swap-4.toml"),
     )
     .expect("scenario");
     let logs = hexa_log::read_run_logs_by_vehicle(&d.log("fleet.mcap")).expect("the fleet's log");
+    // The separation from each vehicle's own log: the ground's misses what was flown while
+    // the router was down.
+    let onboard: std::collections::BTreeMap<String, hexa_log::Log> = ids
+        .iter()
+        .map(|v| {
+            let mut by_vehicle = hexa_log::read_run_logs_by_vehicle(&d.log(&format!("{v}.mcap")))
+                .unwrap_or_else(|e| panic!("{v}'s onboard log: {e}"));
+            let own = by_vehicle
+                .remove(*v)
+                .unwrap_or_else(|| panic!("{v}'s onboard log holds its topics"));
+            (v.to_string(), own)
+        })
+        .collect();
     let result = hexa_report::fleet_from_logs(
         &scenario,
-        &logs,
+        &onboard,
         hexa_report::Pairing::WallClock { speed: 1.0 },
+    );
+    let ground_states: usize = ids.iter().map(|v| logs[*v].true_state.len()).sum();
+    let onboard_states: usize = ids.iter().map(|v| onboard[*v].true_state.len()).sum();
+    eprintln!(
+        "figure fleet compose logs: true states onboard {onboard_states}, on the ground {ground_states} (lost with the router)"
+    );
+    let sim_at = |ns: u64| {
+        onboard["uav0"]
+            .true_state
+            .iter()
+            .rfind(|s| s.wall_ns <= ns)
+            .map_or(f64::NAN, |s| s.stamp_s)
+    };
+    eprintln!(
+        "figure fleet compose router crash: killed at t = {:.2} s (uav0's clock), running again {:.2} s later",
+        sim_at(router_killed),
+        (router_back - router_killed) as f64 * 1e-9
     );
     eprintln!(
         "figure fleet compose: least separation {:.3} m (must keep {:.3} m), farthest from its goal {:.3} m",
@@ -753,6 +874,15 @@ fn fleet_compose_flies_the_swap_and_no_vehicle_speaks_for_another() {
             .map(|v| v.goal_error_m)
             .fold(0.0, f64::max)
     );
+    for v in &result.vehicles {
+        eprintln!(
+            "figure fleet compose {}: {:.3} m from its goal at the end, rmse {:.3} m",
+            v.id, v.goal_error_m, v.metrics.rmse_pos_m
+        );
+        if v.goal_error_m >= 0.1 {
+            print_last_seconds(&onboard[&v.id]);
+        }
+    }
     assert_eq!(result.separation_violations, 0);
     for v in &result.vehicles {
         assert!(
@@ -763,7 +893,7 @@ fn fleet_compose_flies_the_swap_and_no_vehicle_speaks_for_another() {
         );
         assert_eq!(v.metrics.safety_violations, 0, "{}", v.id);
         assert!(
-            logs[&v.id].plan.len() > 250,
+            logs[&v.id].plan.len() > 150,
             "{}'s plans reached the ground",
             v.id
         );

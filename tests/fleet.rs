@@ -4,7 +4,12 @@
 //! * `a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim` — `hexa run --clock lockstep`
 //!   on a swap of 4 with the paper's noise flies the flight `hexa sim` flies in one process,
 //!   bit for bit: the same least separation, every vehicle's tracking and end point;
-//!   0 separation violations, every vehicle at its goal.
+//!   0 separation violations, every vehicle at its goal; `hexa export` and `hexa report` of
+//!   its log (a folder per vehicle; the fleet's figures with the same least separation).
+//! * `a_fleet_over_zenoh_hovers_while_its_router_is_down_and_resumes_after` — real time, every
+//!   service a Zenoh client of one router; the router is SIGKILLed mid-swap and restarted on
+//!   its port 1.5 s later: every plant hovers (its watchdog) and takes commands again, then
+//!   the swap goes on with 0 separation violations and every vehicle arrives.
 //! * `a_killed_controller_hovers_its_vehicle_and_the_others_pass_it` — real time: one
 //!   vehicle's controller is SIGKILLed mid-swap, and plans full of NaN are published in its
 //!   name; its plant hovers by its watchdog, the others count the bad plans, see its plan go
@@ -15,6 +20,7 @@ use hexa_bus::{Bus, BusConfig, IceoryxSettings, TransportKind, VehicleId, topics
 use hexa_msgs::{HealthState, Plan, ServiceKind};
 use hexa_tests::stack::{root, tmp_dir};
 use hexa_tests::{Proc, hexa_exe};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -107,6 +113,39 @@ fn a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim() {
         .expect("hexa export")
         .success();
     assert!(ok, "hexa export of a fleet's log");
+    // `hexa report` of the fleet's log: the fleet's figures and every vehicle's report, the
+    // vehicles paired by simulated time as the logger recorded the run's clock (so the least
+    // separation is the flight's, bit for bit).
+    let report = dir.join("report");
+    let ok = Command::new(hexa_exe())
+        .arg("report")
+        .arg(dir.join("run/log.mcap"))
+        .arg("--out")
+        .arg(&report)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .expect("hexa report")
+        .success();
+    assert!(ok, "hexa report of a fleet's log");
+    let fleet: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(report.join("fleet.json")).expect("fleet.json"),
+    )
+    .expect("fleet.json parses");
+    assert_eq!(
+        fleet["least_separation_m"].as_f64().map(f64::to_bits),
+        Some(sim.least_separation_m.to_bits()),
+        "the report pairs the vehicles as the lockstep run did"
+    );
+    for name in ["fleet.md", "fleet_top.png", "separation.svg"] {
+        assert!(report.join(name).exists(), "the fleet report wrote {name}");
+    }
+    for v in &sim.vehicles {
+        assert!(
+            report.join(&v.id).join("report.md").exists(),
+            "{}'s own report",
+            v.id
+        );
+    }
     for v in &sim.vehicles {
         let text = std::fs::read_to_string(csv.join(&v.id).join("command.csv")).expect("csv");
         assert_eq!(
@@ -148,22 +187,37 @@ impl FleetProcs {
     }
 
     /// Waits for every plant to end with its scenario (within `limit` of `started`), then
-    /// stops the others.
-    fn finish(&mut self, ids: &[&str], started: Instant, limit: Duration) {
+    /// stops the others; returns what each plant printed on stdout after `ready`.
+    fn finish(
+        &mut self,
+        ids: &[&str],
+        started: Instant,
+        limit: Duration,
+    ) -> BTreeMap<String, Vec<String>> {
+        let mut printed = BTreeMap::new();
         for v in ids {
             let mut plant = self.take(ServiceName::PlantSim, Some(v));
+            let mut lines = Vec::new();
             let status = loop {
+                while let Some(line) = plant.next_line(Duration::ZERO) {
+                    lines.push(line);
+                }
                 if let Some(status) = plant.try_wait().expect("try_wait") {
                     break status;
                 }
                 assert!(started.elapsed() < limit, "the plant of {v} ends");
                 std::thread::sleep(Duration::from_millis(50));
             };
+            while let Some(line) = plant.next_line(Duration::from_millis(100)) {
+                lines.push(line);
+            }
             assert!(status.success(), "plant of {v}");
+            printed.insert(v.to_string(), lines);
         }
         for (_, _, p) in self.procs.drain(..).rev() {
             let _ = p.terminate();
         }
+        printed
     }
 
     fn start(&mut self, name: ServiceName, vehicle: Option<&str>) {
@@ -202,19 +256,47 @@ fn realtime(file: &Path, speed: f64, domain: &str, dir: &Path) -> StackSpec {
     }
 }
 
+/// Every vehicle's distance from its goal at the end (printed with the least separation).
+fn ends(result: &hexa_sim::FleetResult) -> Vec<(&str, f64)> {
+    let ends: Vec<(&str, f64)> = result
+        .vehicles
+        .iter()
+        .map(|v| (v.id.as_str(), v.goal_error_m))
+        .collect();
+    eprintln!(
+        "least separation {:.3} m; distance from the goal at the end {ends:?}",
+        result.least_separation_m
+    );
+    ends
+}
+
+/// Lengthens the run of the scenario `file` by `extra_s` (simulated).
+fn lengthen(file: &Path, extra_s: f64) {
+    let text = std::fs::read_to_string(file).expect("scenario");
+    let mut spec: hexa_scenario::ScenarioFile = toml::from_str(&text).expect("parses");
+    spec.run.duration_s += extra_s;
+    std::fs::write(file, toml::to_string_pretty(&spec).expect("writes")).expect("write");
+}
+
 #[test]
-fn a_fleet_over_zenoh_through_a_router_keeps_apart() {
+fn a_fleet_over_zenoh_hovers_while_its_router_is_down_and_resumes_after() {
     let dir = tmp_dir("fleet-zenoh");
     let file = swap(&dir, 4, 4.0);
+    // The outage costs the vehicles some 6 s of their swap: as long again to settle.
+    lengthen(&file, 6.0);
     let speed = 2.0;
     let endpoint = format!(
         "tcp/127.0.0.1:{}",
         hexa_tests::free_port().expect("a free port")
     );
-    let mut router = hexa_tests::spawn("router", &hexa::topology::router_argv(&endpoint));
-    router
-        .wait_line("ready", Duration::from_secs(30))
-        .expect("router ready");
+    let start_router = || {
+        let mut router = hexa_tests::spawn("router", &hexa::topology::router_argv(&endpoint));
+        router
+            .wait_line("ready", Duration::from_secs(30))
+            .expect("router ready");
+        router
+    };
+    let router = start_router();
     let mut fleet = FleetProcs::new(realtime(&file, speed, &hexa_tests::unique("fz"), &dir));
     fleet.flags = [
         "--transport",
@@ -229,14 +311,33 @@ fn a_fleet_over_zenoh_through_a_router_keeps_apart() {
     let ids = ["uav0", "uav1", "uav2", "uav3"];
     fleet.start_all(&ids);
     let started = Instant::now();
-    fleet.finish(&ids, started, Duration::from_secs(90));
+    // Mid-swap (5 s simulated: 1.8 m on their way, 2.2 m short of the centre) the router
+    // dies, and comes back on the same port 1.5 s (3 s simulated) later: every service is a
+    // client of it, so nothing flows meanwhile and every plant's watchdog hovers it.
+    std::thread::sleep(Duration::from_secs_f64(5.0 / speed));
+    router.kill().expect("SIGKILL the router");
+    std::thread::sleep(Duration::from_millis(1500));
+    let router = start_router();
+    let printed = fleet.finish(&ids, started, Duration::from_secs(90));
     let _ = router.terminate();
+    for (v, lines) in &printed {
+        let hovered = lines.iter().position(|l| l.starts_with("failsafe: hover"));
+        let resumed = lines
+            .iter()
+            .rposition(|l| l.starts_with("failsafe: commands again"));
+        assert!(
+            matches!((hovered, resumed), (Some(h), Some(r)) if h < r),
+            "{v} hovered while the router was down and took commands again: {lines:?}"
+        );
+        eprintln!("{v}: {lines:?}");
+    }
     let scenario = hexa_scenario::Scenario::load(&file).expect("scenario");
     let logs = hexa_log::read_run_logs_by_vehicle(&dir.join("log.mcap")).expect("log");
     let result =
         hexa_report::fleet_from_logs(&scenario, &logs, hexa_report::Pairing::WallClock { speed });
-    // All four cross the centre at once: only the plans they exchanged through the router
-    // (each controller subscribes to hexa/*/plan) keep them apart.
+    ends(&result);
+    // All four cross the centre at once, after the outage: only the plans they exchanged
+    // through the router (each controller subscribes to hexa/*/plan) keep them apart.
     assert_eq!(
         result.separation_violations, 0,
         "least {:.3} m",
@@ -250,7 +351,7 @@ fn a_fleet_over_zenoh_through_a_router_keeps_apart() {
             v.goal_error_m
         );
         assert_eq!(v.metrics.safety_violations, 0);
-        assert!(logs[&v.id].plan.len() > 250, "{}'s plans logged", v.id);
+        assert!(logs[&v.id].plan.len() > 200, "{}'s plans logged", v.id);
     }
 }
 
@@ -301,15 +402,7 @@ fn a_killed_controller_hovers_its_vehicle_and_the_others_pass_it() {
         result.least_separation_m
     );
     assert!(result.least_separation_m >= result.required_separation_m);
-    let ends: Vec<(&str, f64)> = result
-        .vehicles
-        .iter()
-        .map(|v| (v.id.as_str(), v.goal_error_m))
-        .collect();
-    eprintln!(
-        "least separation {:.3} m; distance from the goal at the end {ends:?}",
-        result.least_separation_m
-    );
+    let ends = ends(&result);
     for v in &result.vehicles[1..] {
         assert!(v.goal_error_m < 0.1, "{} at its goal: {ends:?}", v.id);
         assert_eq!(v.metrics.safety_violations, 0);

@@ -358,22 +358,90 @@ fn bench_transport_runs_every_path() {
             "state",
             "--probe-s",
             "0.2",
+            "--throughput-messages",
+            "3000",
         ],
     );
-    let mut rows = 0;
-    let (mut floor, mut waits) = (false, false);
+    let (mut latency_rows, mut throughput_rows) = (Vec::new(), Vec::new());
+    let (mut floor, mut waits, mut in_throughput) = (false, false, false);
+    let (mut latency_ratios, mut throughput_ratios) = (None, None);
+    let ours = ["iceoryx2", "zenoh-p2p", "zenoh-router", "bridged"];
+    let raw = ["raw-iceoryx2", "raw-zenoh-p2p"];
     while let Some(line) = bench.next_line(Duration::from_secs(60)) {
         floor |= line.starts_with("machine floor (");
         waits |= line.contains("iceoryx2 timed wait") && line.contains("asked 1 ms: p50");
-        for path in ["iceoryx2", "zenoh-p2p", "zenoh-router", "bridged"] {
-            if line.starts_with(&format!("{path} ")) || line.starts_with(&format!("{path}-spin ")) {
-                assert!(!line.contains("failed"), "{line}");
-                assert!(line.contains(" 300 "), "every message delivered: {line}");
-                rows += 1;
+        in_throughput |= line.starts_with("throughput:");
+        if let Some(r) = line.strip_prefix("  our API's p50 over the raw library's: ") {
+            latency_ratios = Some(r.to_string());
+        }
+        if let Some(r) = line.strip_prefix("  our API's throughput over the raw library's: ") {
+            throughput_ratios = Some(r.to_string());
+        }
+        let path = line.split_whitespace().next().unwrap_or("");
+        let base = path.strip_suffix("-spin").unwrap_or(path);
+        if !(ours.contains(&base) || raw.contains(&base)) || !line.contains('|') {
+            continue;
+        }
+        assert!(!line.contains("failed"), "{line}");
+        if in_throughput {
+            // msgs/s, MB/s and the share delivered (a back-to-back burst may overrun the
+            // subscriber's buffer on iceoryx2; Zenoh blocks the publisher instead).
+            // published/s | received/s, MB/s, delivered %.
+            let cells: Vec<f64> = line
+                .split('|')
+                .skip(1)
+                .flat_map(str::split_whitespace)
+                .filter_map(|c| c.trim_end_matches('%').parse().ok())
+                .collect();
+            assert!(
+                cells.len() == 4 && cells[0] > 0.0 && cells[1] > 0.0 && cells[3] > 0.0,
+                "{line}"
+            );
+            assert!(cells[3] <= 100.0, "{line}");
+            if base.contains("zenoh") {
+                assert_eq!(cells[3], 100.0, "Zenoh blocks rather than drops: {line}");
             }
+            throughput_rows.push(path.to_string());
+        } else {
+            assert!(line.contains(" 300 "), "every message delivered: {line}");
+            latency_rows.push(path.to_string());
         }
     }
-    assert_eq!(rows, 6, "one row per path");
+    assert_eq!(
+        latency_rows,
+        [
+            "iceoryx2",
+            "raw-iceoryx2",
+            "iceoryx2-spin",
+            "raw-iceoryx2-spin",
+            "zenoh-p2p",
+            "raw-zenoh-p2p",
+            "zenoh-p2p-spin",
+            "raw-zenoh-p2p-spin",
+            "zenoh-router",
+            "bridged"
+        ],
+        "one latency row per path, ours and the raw libraries'"
+    );
+    assert_eq!(
+        throughput_rows,
+        ["iceoryx2", "raw-iceoryx2", "zenoh-p2p", "raw-zenoh-p2p"],
+        "one throughput row per path"
+    );
+    let latency_ratios = latency_ratios.expect("the ratios to the raw libraries");
+    for path in [
+        "iceoryx2 ",
+        "iceoryx2-spin ",
+        "zenoh-p2p ",
+        "zenoh-p2p-spin ",
+    ] {
+        assert!(latency_ratios.contains(path), "{path}in {latency_ratios}");
+    }
+    let throughput_ratios = throughput_ratios.expect("the throughput ratios");
+    assert!(
+        throughput_ratios.contains("iceoryx2 ") && throughput_ratios.contains("zenoh-p2p "),
+        "{throughput_ratios}"
+    );
     assert!(floor, "the machine's floor is printed first");
     assert!(waits, "and how long a timed wait takes");
     assert!(bench.wait().expect("ends").success());

@@ -121,6 +121,10 @@ pub struct Deployment {
     pub dir: PathBuf,
     started_s: u64,
     down: bool,
+    /// `docker events` of the project's containers dying, watched from the start: dockerd
+    /// keeps only its last 256 events for a later `--since` query, which deployments side by
+    /// side overrun.
+    deaths: Option<std::process::Child>,
 }
 
 impl Deployment {
@@ -156,7 +160,36 @@ impl Deployment {
             dir,
             started_s: now_ns() / 1_000_000_000,
             down: false,
+            deaths: None,
         }
+    }
+
+    fn deaths_file(&self) -> PathBuf {
+        self.dir.join("deaths.txt")
+    }
+
+    /// Starts watching the project's containers die (before anything of it starts).
+    fn watch_deaths(&mut self) {
+        if self.deaths.is_some() {
+            return;
+        }
+        let out = std::fs::File::create(self.deaths_file()).expect("deaths file");
+        let child = Command::new("docker")
+            .args([
+                "events",
+                "--since",
+                &self.started_s.to_string(),
+                "--filter",
+                &format!("label=com.docker.compose.project={}", self.project),
+                "--filter",
+                "event=die",
+                "--format",
+                "{{.Actor.Attributes.name}} {{.Actor.Attributes.exitCode}}",
+            ])
+            .stdout(out)
+            .spawn()
+            .expect("docker events");
+        self.deaths = Some(child);
     }
 
     /// The project's certificate folder.
@@ -193,7 +226,8 @@ impl Deployment {
     }
 
     /// `up -d`: starts every container.
-    pub fn up(&self) {
+    pub fn up(&mut self) {
+        self.watch_deaths();
         self.compose(&["up", "-d", "--no-build"]);
     }
 
@@ -260,21 +294,14 @@ impl Deployment {
         let _ = std::fs::write(self.dir.join("compose.log"), &logs.stdout);
         self.compose(&["down", "-v", "--timeout", "20"]);
         self.down = true;
-        let until = now_ns() / 1_000_000_000 + 1;
-        let events = run(Command::new("docker").args([
-            "events",
-            "--since",
-            &self.started_s.to_string(),
-            "--until",
-            &until.to_string(),
-            "--filter",
-            &format!("label=com.docker.compose.project={}", self.project),
-            "--filter",
-            "event=die",
-            "--format",
-            "{{.Actor.Attributes.name}} {{.Actor.Attributes.exitCode}}",
-        ]));
-        stdout(&events)
+        // The last deaths reach the watcher within moments of `down`.
+        std::thread::sleep(Duration::from_secs(1));
+        if let Some(mut watcher) = self.deaths.take() {
+            let _ = watcher.kill();
+            let _ = watcher.wait();
+        }
+        std::fs::read_to_string(self.deaths_file())
+            .unwrap_or_default()
             .lines()
             .filter_map(|l| {
                 let (n, c) = l.rsplit_once(' ')?;
@@ -382,6 +409,10 @@ impl Deployment {
 
 impl Drop for Deployment {
     fn drop(&mut self) {
+        if let Some(mut watcher) = self.deaths.take() {
+            let _ = watcher.kill();
+            let _ = watcher.wait();
+        }
         if self.down {
             if !std::thread::panicking() {
                 // Passed: the logs and test keys go; a failure keeps them for a look.

@@ -155,6 +155,12 @@ impl FleetLink {
         self.peers.paths(t, out);
     }
 
+    /// True when every other vehicle heard from is silent at `t` (see
+    /// [`Peers::all_silent`]): this vehicle has most likely lost the fleet's link.
+    pub fn cut_off(&self, t: f64) -> bool {
+        self.peers.all_silent(t)
+    }
+
     /// The subscription's counters, with the plans `Peers` refused counted as malformed.
     pub fn stats(&self) -> LinkStats {
         let mut s = self.plans.stats();

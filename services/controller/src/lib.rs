@@ -133,6 +133,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut last_state_s = 0.0;
     let (mut seq, mut tel_seq, mut plan_seq) = (0u64, 0u64, 0u64);
     let mut health = HealthState::Starting;
+    let mut was_cut_off = false;
     let source = hexa_msgs::new_source_id();
     let among = match &fleet {
         Some(f) => format!(
@@ -262,6 +263,47 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 f.gather_realtime(t, state.wall_ns, args.common.speed)?;
             }
         }
+        // Real time, every other vehicle silent: this vehicle has lost the fleet (its link or
+        // the router), and the others, as they see it, hover where its plan put it. It must not
+        // fly on among plans that no longer tell where they are: no command, so its plant's
+        // failsafe stops it, and it announces where it is until they are heard again.
+        let cut_off = !lockstep && fleet.as_ref().is_some_and(|f| f.cut_off(t));
+        if cut_off != was_cut_off {
+            was_cut_off = cut_off;
+            if cut_off {
+                eprintln!(
+                    "controller: t = {t:.2} s: no plan from any other vehicle for over {} s: no commands (the plant's failsafe stops the vehicle) until they are heard again",
+                    hexa_fleet::PeerSettings::default().hover_after_s
+                );
+            } else {
+                // The vehicle stopped where the failsafe left it: its reference resumes from
+                // there, not from where it has flown on to meanwhile.
+                let paused_from_s = last_command_s.unwrap_or(t);
+                let here = [measured[0], measured[1], measured[2]];
+                let added = controller.resume_reference(paused_from_s, t, here);
+                eprintln!(
+                    "controller: t = {t:.2} s: the other vehicles are heard again: planning resumes, the reference {added:.2} s later than before ({:.2} s behind the clock)",
+                    controller.reference_clock().lag_s()
+                );
+            }
+        }
+        if cut_off {
+            let meta = TickMeta {
+                stamp_s: t,
+                seq: plan_seq,
+                state_seq: state.seq,
+                obstacle_age_s: 0.0,
+                degraded: true,
+            };
+            let here = [measured[0], measured[1], measured[2]];
+            if let Some(plan) = convert::announced_plan(None, here, &meta, sample_time_s, radius_m)
+            {
+                plans.publish(&plan)?;
+                plan_seq += 1;
+            }
+            health = HealthState::Degraded;
+            continue;
+        }
         let mut paths = Vec::new();
         if let Some(f) = &fleet {
             f.paths(t, &mut paths);
@@ -279,7 +321,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             };
             let here = [measured[0], measured[1], measured[2]];
             if let Some(plan) = convert::announced_plan(
-                controller.nmpc().plan(),
+                controller.nmpc().plan_made_at(t),
                 here,
                 &meta,
                 sample_time_s,

@@ -23,6 +23,11 @@ pub enum BusCommand {
     Router(RouterArgs),
     /// List the iceoryx2 nodes of a domain and sweep the dead ones' resources.
     Nodes(NodesArgs),
+    /// The raw library's echo (iceoryx2 or Zenoh called directly, opaque bytes): the baseline
+    /// `hexa bench-transport` sets beside `echo`.
+    RawEcho(crate::raw_transport::RawEchoArgs),
+    /// The raw library's burst (iceoryx2 or Zenoh called directly, opaque bytes).
+    RawBurst(crate::raw_transport::RawBurstArgs),
     /// Hold this container's shared memory (its IPC namespace and /dev/shm) for the services
     /// that join it: do nothing until SIGTERM or SIGINT, then exit 0. A container running only
     /// this never needs restarting, so the services around it can restart into the same
@@ -66,7 +71,7 @@ pub struct BurstArgs {
     /// Messages to publish.
     #[arg(long, default_value_t = 1000)]
     pub count: u64,
-    /// Publication rate \[Hz\].
+    /// Publication rate \[Hz\]; 0 publishes back to back (throughput).
     #[arg(long, default_value_t = 1000.0)]
     pub rate: f64,
     /// First sequence number.
@@ -117,6 +122,8 @@ pub fn run(cmd: &BusCommand) -> anyhow::Result<ExitCode> {
         BusCommand::Burst(a) => burst(a),
         BusCommand::Router(a) => router(a),
         BusCommand::Nodes(a) => nodes(a),
+        BusCommand::RawEcho(a) => crate::raw_transport::echo(a),
+        BusCommand::RawBurst(a) => crate::raw_transport::burst(a),
         BusCommand::Hold => hold(),
     }
 }
@@ -149,6 +156,9 @@ pub struct EchoSummary {
     pub restarts: u64,
     /// One-way latency from the publisher's stamp \[µs\]: p50, p99, max.
     pub latency_us: [f64; 3],
+    /// From the first message received to the last \[s\] (throughput = received / span).
+    #[serde(default)]
+    pub span_s: f64,
 }
 
 fn echo(a: &EchoArgs) -> anyhow::Result<ExitCode> {
@@ -172,6 +182,8 @@ fn echo_topic<T: Message>(a: &EchoArgs, topic: Topic<T>) -> anyhow::Result<ExitC
     let idle = Duration::from_secs_f64(a.idle_timeout.max(0.0));
     let mut latencies = Vec::new();
     let mut last = Instant::now();
+    let mut first_at = None;
+    let mut last_at = None;
     while a.count.is_none_or(|c| sub.stats().received < c) {
         let wait = if a.spin_us > 0 {
             Duration::from_millis(5)
@@ -181,6 +193,9 @@ fn echo_topic<T: Message>(a: &EchoArgs, topic: Topic<T>) -> anyhow::Result<ExitC
         match sub.recv_timeout(wait)? {
             Some(m) => {
                 let latency_us = wall_ns().saturating_sub(m.wall_ns()) as f64 * 1e-3;
+                let now = Instant::now();
+                first_at.get_or_insert(now);
+                last_at = Some(now);
                 if sub.stats().received > a.warmup {
                     latencies.push(latency_us);
                 }
@@ -208,17 +223,21 @@ fn echo_topic<T: Message>(a: &EchoArgs, topic: Topic<T>) -> anyhow::Result<ExitC
         gaps: s.gaps,
         restarts: s.restarts,
         latency_us: [lat.p50, lat.p99, lat.max],
+        span_s: match (first_at, last_at) {
+            (Some(a), Some(b)) => b.duration_since(a).as_secs_f64(),
+            _ => 0.0,
+        },
     };
     writeln!(out, "summary {}", serde_json::to_string(&summary)?)?;
     Ok(ExitCode::SUCCESS)
 }
 
 fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
-    if !(a.rate.is_finite() && a.rate > 0.0) {
-        bail!("--rate must be a positive number");
+    if !(a.rate.is_finite() && a.rate >= 0.0) {
+        bail!("--rate {}: a rate ≥ 0 (0: back to back)", a.rate);
     }
     let bus = open(&a.transport, &format!("burst-{}", std::process::id()))?;
-    let period = Duration::from_secs_f64(1.0 / a.rate);
+    let period = (a.rate > 0.0).then(|| Duration::from_secs_f64(1.0 / a.rate));
     let source = a.source.unwrap_or_else(hexa_msgs::new_source_id);
     let obstacles: Vec<Obstacle> = (0..a.obstacles)
         .map(|i| Obstacle {
@@ -246,12 +265,14 @@ fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
     std::thread::sleep(Duration::from_secs_f64(a.settle.max(0.0)));
     let start = Instant::now();
     for i in 0..a.count {
-        let due = start + period.mul_f64(i as f64);
-        if let Some(wait) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(wait);
+        if let Some(period) = period {
+            let due = start + period.mul_f64(i as f64);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
         }
         let seq = a.start_seq + i;
-        let t = i as f64 / a.rate;
+        let t = period.map_or(0.0, |p| p.as_secs_f64() * i as f64);
         match &mut p {
             P::State(pb) => {
                 let mut x = [0.0; 8];
@@ -277,11 +298,13 @@ fn burst(a: &BurstArgs) -> anyhow::Result<ExitCode> {
             })?,
         }
     }
+    let took = start.elapsed().as_secs_f64();
     eprintln!(
-        "hexa bus burst: published {} messages in {:.3} s",
-        a.count,
-        start.elapsed().as_secs_f64()
+        "hexa bus burst: published {} messages in {took:.3} s",
+        a.count
     );
+    // For tools (the bench): how long publishing took.
+    println!("published {} {took:.9}", a.count);
     // Give Zenoh a moment to flush before the session closes.
     std::thread::sleep(Duration::from_millis(100));
     Ok(ExitCode::SUCCESS)

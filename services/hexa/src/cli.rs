@@ -62,6 +62,9 @@ pub enum Command {
     VehicleLink(hexa_vehicle_link::Args),
     /// Measure one-way latency between processes over iceoryx2, Zenoh and the bridge.
     BenchTransport(crate::bench_transport::BenchArgs),
+    /// Fly fleets of growing size (`hexa run`, lockstep or real time) and print how solve
+    /// time, CPU per vehicle, bus traffic and latency grow with the number of vehicles.
+    BenchFleet(crate::bench_fleet::BenchFleetArgs),
     /// The control-loop latency through the MAVLink vehicle link beside the iceoryx2-only
     /// loop, same scenario, same machine.
     BenchLink(crate::bench_link::BenchLinkArgs),
@@ -71,6 +74,9 @@ pub enum Command {
     /// Identify the velocity dynamics (DMDc, Euler–Lagrange) from a log or CSV, validate on
     /// held-out data, and write model files.
     Sysid(crate::sysid_cmd::SysidArgs),
+    /// Write deployment files: a fleet's compose file and its router's access-control list.
+    #[command(subcommand)]
+    Deploy(crate::deploy_cmd::DeployCommand),
 }
 
 impl Command {
@@ -87,6 +93,7 @@ impl Command {
                 | Command::Export(_)
                 | Command::Log(_)
                 | Command::Sysid(_)
+                | Command::Deploy(_)
         )
     }
 }
@@ -129,9 +136,11 @@ pub fn main() -> ExitCode {
         Command::Viewer(args) => hexa_viewer::run(&args).map(|()| ExitCode::SUCCESS),
         Command::VehicleLink(args) => hexa_vehicle_link::run(&args).map(|()| ExitCode::SUCCESS),
         Command::BenchTransport(args) => crate::bench_transport::run(&args),
+        Command::BenchFleet(args) => crate::bench_fleet::run(&args),
         Command::BenchLink(args) => crate::bench_link::run(&args),
         Command::BenchLive(args) => crate::bench_live::run(&args),
         Command::Sysid(args) => crate::sysid_cmd::run(&args),
+        Command::Deploy(cmd) => crate::deploy_cmd::run(&cmd),
     };
     match result {
         Ok(code) => code,

@@ -51,25 +51,7 @@ pub fn write_figures(result: &FleetResult, dir: &Path) -> anyhow::Result<()> {
 
 /// Writes the figures as JSON to `path`.
 pub fn write_json(scenario: &Scenario, result: &FleetResult, path: &Path) -> anyhow::Result<()> {
-    let vehicles: Vec<_> = result
-        .vehicles
-        .iter()
-        .map(|v| {
-            serde_json::json!({
-                "id": v.id,
-                "goal_error_m": v.goal_error_m,
-                "metrics": v.metrics,
-            })
-        })
-        .collect();
-    let text = serde_json::to_string_pretty(&serde_json::json!({
-        "scenario": scenario.spec.name,
-        "least_separation_m": result.least_separation_m,
-        "required_separation_m": result.required_separation_m,
-        "separation_violations": result.separation_violations,
-        "plans_refused": result.plans_refused,
-        "vehicles": vehicles,
-    }))?;
+    let text = serde_json::to_string_pretty(&hexa_report::fleet_json(&scenario.spec.name, result))?;
     std::fs::write(path, text + "\n")
         .with_context(|| format!("writing metrics to {}", path.display()))
 }

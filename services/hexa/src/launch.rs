@@ -49,6 +49,12 @@ impl StackSpec {
                 if self.record_scenario {
                     v.extend(["--scenario".into(), scenario]);
                 }
+                v.extend([
+                    "--clock".into(),
+                    self.clock.flag_value(),
+                    "--speed".into(),
+                    self.speed.to_string(),
+                ]);
             }
             ServiceName::Viewer => v.extend([
                 "--scenario".into(),

@@ -11,11 +11,13 @@
 //! * `hexa bench-control --seeds A..B …` — fly many random scenarios, print the distribution;
 //! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
 //! * `hexa sysid DATA --method dmdc|el|both` — identify models from a log or CSV, validate;
-//! * `hexa bench-transport` — one-way latency between processes per transport.
+//! * `hexa bench-transport` — one-way latency between processes per transport;
+//! * `hexa bench-fleet` — a fleet's solve time, CPU, bus traffic and latency against its size.
 
 #![warn(missing_docs)]
 
 pub mod bench_control;
+pub mod bench_fleet;
 pub mod bench_link;
 pub mod bench_live;
 pub mod bench_solve;
@@ -23,12 +25,14 @@ pub mod bench_transport;
 pub mod bus_cmd;
 pub mod cli;
 pub mod cpu_latency;
+pub mod deploy_cmd;
 pub mod fleet_summary;
 pub mod launch;
 pub mod live_client;
 pub mod log_cmd;
 pub mod pause_probe;
 pub mod procs;
+pub mod raw_transport;
 pub mod reference;
 pub mod report_cmd;
 pub mod run_cmd;

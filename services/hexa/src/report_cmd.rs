@@ -8,7 +8,9 @@ use std::process::ExitCode;
 /// `hexa report`.
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
-    /// The MCAP log (from `hexa run`, `hexa sim --out`, or the logger service).
+    /// The MCAP log (from `hexa run`, `hexa sim --out`, or the logger service); a fleet's log
+    /// gets the fleet's figures (top view, separation over time), `fleet.md`, and a report
+    /// per vehicle in `<out>/<vehicle>/`.
     pub log: PathBuf,
     /// Output folder (default: the log's folder).
     #[arg(long, value_name = "DIR")]
@@ -69,6 +71,17 @@ pub fn report(a: &ReportArgs) -> anyhow::Result<ExitCode> {
             .parent()
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
     });
+    // A fleet's log: the fleet's figures and every vehicle's report.
+    if let Some(fleet) = hexa_report::FleetRun::load(&a.log, &source(&a.scenario))? {
+        crate::fleet_summary::print(&fleet.scenario, &fleet.fleet);
+        hexa_report::write_fleet_report(&fleet, &dir)?;
+        println!(
+            "report: {} (and a report per vehicle in {}/<vehicle>/)",
+            dir.join("fleet.md").display(),
+            dir.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let run = Run::load(&a.log, &source(&a.scenario))?;
     println!("{}", run.metrics.summary());
     hexa_report::write_report(&run, &dir)?;

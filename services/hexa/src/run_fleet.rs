@@ -3,7 +3,8 @@
 //! iceoryx2 domain; the controllers exchange plans on `hexa/<vehicle>/plan`. Supervised as
 //! one vehicle's stack is (a failed controller restarted per its policy), stopped when every
 //! plant is done; then the log is read back per vehicle into the figures `hexa sim` prints
-//! for a fleet, with the least distance between two centres over every substep.
+//! for a fleet, with the least distance between two centres over every substep, and the
+//! fleet's report (`hexa report` of the log) is written beside it.
 
 use crate::launch::{ServiceName, StackSpec};
 use crate::run_cmd::{RunArgs, Service};
@@ -141,8 +142,16 @@ pub fn run(
     let result = hexa_report::fleet_from_logs(scenario, &logs, pairing);
     crate::fleet_summary::print(scenario, &result);
     println!("log: {}", spec.log.display());
-    if !a.no_report {
-        crate::fleet_summary::write_figures(&result, out)?;
+    if !a.no_report
+        && let Some(fleet) =
+            hexa_report::FleetRun::load(&spec.log, &hexa_report::RunSource::Embedded)?
+    {
+        hexa_report::write_fleet_report(&fleet, out)?;
+        println!(
+            "report: {} (and a report per vehicle in {}/<vehicle>/)",
+            out.join("fleet.md").display(),
+            out.display()
+        );
     }
     if let Some(path) = &a.json {
         crate::fleet_summary::write_json(scenario, &result, path)?;

@@ -15,32 +15,95 @@ pub enum ScenarioCommand {
     /// Write an antipodal swap: N vehicles on a circle, each flying straight through the
     /// centre to the opposite point, all at once (the standard multi-robot benchmark).
     Swap(SwapArgs),
+    /// Write a crossing: two streams of parallel lanes at right angles through one square,
+    /// pairs of vehicles reaching each crossing point at the same instant.
+    Crossing(CrossingArgs),
+    /// Write a random fleet: starts and goals drawn in a square (clear of each other) and
+    /// static spheres on the vehicles' way.
+    RandomFleet(RandomFleetArgs),
 }
 
-/// `hexa scenario swap`.
+/// What every fleet benchmark takes.
 #[derive(Debug, clap::Args)]
-pub struct SwapArgs {
+pub struct FleetArgs {
     /// How many vehicles.
     #[arg(long, default_value_t = 4)]
     pub vehicles: usize,
-    /// The circle's radius \[m\].
-    #[arg(long, default_value_t = 4.0)]
-    pub radius: f64,
     /// Each vehicle's own radius \[m\] (two keep 2 r + r_safe apart).
     #[arg(long, default_value_t = 0.2)]
     pub vehicle_radius: f64,
     /// Measurement noise: the paper's or none.
     #[arg(long, value_enum, default_value_t = NoiseChoice::Paper)]
     pub noise: NoiseChoice,
-    /// Seed of the noise streams.
+    /// Seed of the noise streams (and of a random fleet's layout).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// A plant unlike the controller's model: lag, drag, dead time and wind, drawn from the
+    /// seed, the same for every vehicle (as `hexa scenario random --mismatch`).
+    #[arg(long)]
+    pub mismatch: bool,
     /// Folder of the model files the scenario names.
     #[arg(long, value_name = "DIR", default_value = "deploy/models")]
     pub models: PathBuf,
     /// Write it here (default: stdout).
     #[arg(long, short, value_name = "FILE")]
     pub out: Option<PathBuf>,
+}
+
+impl FleetArgs {
+    fn options(&self) -> hexa_scenario::FleetOptions {
+        hexa_scenario::FleetOptions {
+            vehicles: self.vehicles,
+            vehicle_radius_m: self.vehicle_radius,
+            paper_noise: self.noise == NoiseChoice::Paper,
+            seed: self.seed,
+            mismatch: self.mismatch,
+        }
+    }
+}
+
+/// `hexa scenario swap`.
+#[derive(Debug, clap::Args)]
+pub struct SwapArgs {
+    /// Vehicles, their radius, noise, seed, models, output.
+    #[command(flatten)]
+    pub fleet: FleetArgs,
+    /// The circle's radius \[m\] (default: neighbours start twice the least spacing apart,
+    /// at least 4 m).
+    #[arg(long)]
+    pub radius: Option<f64>,
+}
+
+/// `hexa scenario crossing`.
+#[derive(Debug, clap::Args)]
+pub struct CrossingArgs {
+    /// Vehicles (half in each stream), their radius, noise, seed, models, output.
+    #[command(flatten)]
+    pub fleet: FleetArgs,
+    /// Distance between a stream's neighbouring lanes \[m\].
+    #[arg(long, default_value_t = 1.5)]
+    pub spacing: f64,
+    /// Each vehicle's flight \[m\] (default: the least that starts every vehicle clear of
+    /// the other stream, at least 8 m).
+    #[arg(long)]
+    pub length: Option<f64>,
+}
+
+/// `hexa scenario random-fleet`.
+#[derive(Debug, clap::Args)]
+pub struct RandomFleetArgs {
+    /// Vehicles, their radius, noise, the seed of noise and layout, models, output.
+    #[command(flatten)]
+    pub fleet: FleetArgs,
+    /// Side of the square the starts and goals are drawn in \[m\].
+    #[arg(long, default_value_t = 8.0)]
+    pub area: f64,
+    /// Static spheres, each on some vehicle's way.
+    #[arg(long, default_value_t = 3)]
+    pub obstacles: usize,
+    /// Their radii, drawn uniformly in LO:HI \[m\].
+    #[arg(long, value_name = "LO:HI", default_value = "0.2:0.5", value_parser = parse_range)]
+    pub obstacle_radius: (f64, f64),
 }
 
 /// What a random scenario holds; shared with `hexa bench-control`.
@@ -96,12 +159,7 @@ impl RandomOptions {
 
     /// The models folder as an absolute path (so a scenario written anywhere finds them).
     pub fn models_dir(&self) -> anyhow::Result<PathBuf> {
-        std::fs::canonicalize(&self.models).with_context(|| {
-            format!(
-                "--models {}: no such folder (run from the repository, or name it)",
-                self.models.display()
-            )
-        })
+        models_dir(&self.models)
     }
 }
 
@@ -117,6 +175,16 @@ pub struct RandomArgs {
     /// Write it here (default: stdout).
     #[arg(long, short, value_name = "FILE")]
     pub out: Option<PathBuf>,
+}
+
+/// `--models` as an absolute path (so a scenario written anywhere finds its models).
+fn models_dir(models: &Path) -> anyhow::Result<PathBuf> {
+    std::fs::canonicalize(models).with_context(|| {
+        format!(
+            "--models {}: no such folder (run from the repository, or name it)",
+            models.display()
+        )
+    })
 }
 
 fn parse_range(text: &str) -> Result<(f64, f64), String> {
@@ -150,21 +218,42 @@ pub fn run(cmd: &ScenarioCommand) -> anyhow::Result<ExitCode> {
             "random.toml",
         ),
         ScenarioCommand::Swap(args) => {
+            let fleet = args.fleet.options();
             let request = hexa_scenario::SwapScenario {
-                vehicles: args.vehicles,
-                radius_m: args.radius,
-                vehicle_radius_m: args.vehicle_radius,
-                paper_noise: args.noise == NoiseChoice::Paper,
-                seed: args.seed,
+                fleet,
+                radius_m: args
+                    .radius
+                    .unwrap_or_else(|| hexa_scenario::SwapScenario::radius_for(&fleet)),
             };
             request.validate().map_err(anyhow::Error::msg)?;
-            let models = std::fs::canonicalize(&args.models).with_context(|| {
-                format!(
-                    "--models {}: no such folder (run from the repository, or name it)",
-                    args.models.display()
-                )
-            })?;
-            (request.generate(&models), &args.out, "swap.toml")
+            let file = request.generate(&models_dir(&args.fleet.models)?);
+            (file, &args.fleet.out, "swap.toml")
+        }
+        ScenarioCommand::Crossing(args) => {
+            let fleet = args.fleet.options();
+            let request = hexa_scenario::CrossingScenario {
+                fleet,
+                spacing_m: args.spacing,
+                length_m: args.length.unwrap_or_else(|| {
+                    hexa_scenario::CrossingScenario::length_for(&fleet, args.spacing)
+                }),
+            };
+            request.validate().map_err(anyhow::Error::msg)?;
+            let file = request.generate(&models_dir(&args.fleet.models)?);
+            (file, &args.fleet.out, "crossing.toml")
+        }
+        ScenarioCommand::RandomFleet(args) => {
+            let request = hexa_scenario::RandomFleetScenario {
+                fleet: args.fleet.options(),
+                area_m: args.area,
+                obstacles: args.obstacles,
+                obstacle_radius_m: args.obstacle_radius,
+            };
+            request.validate().map_err(anyhow::Error::msg)?;
+            let file = request
+                .generate(&models_dir(&args.fleet.models)?)
+                .map_err(anyhow::Error::msg)?;
+            (file, &args.fleet.out, "random-fleet.toml")
         }
     };
     let text = format!(

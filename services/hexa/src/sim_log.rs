@@ -48,6 +48,7 @@ pub fn write(path: &Path, scenario: &Scenario, result: &SimResult) -> anyhow::Re
     let text = std::fs::read_to_string(&scenario.path)
         .with_context(|| format!("reading {}", scenario.path.display()))?;
     rec.record_scenario(&scenario.path, &text)?;
+    rec.record_clock(&hexa_service::Clock::Lockstep.flag_value(), 1.0)?;
     let mut samples = result.trajectory.iter().peekable();
     let mut true_seq = 0u64;
     let mut record_true =

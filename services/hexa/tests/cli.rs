@@ -1,23 +1,15 @@
 //! The `hexa` binary as a user runs it: `--help`, `sim` with its metrics JSON, `solve` on the
-//! shipped example problem, and clear errors with a non-zero exit on bad input.
+//! shipped example problem, the fleet benchmarks (`scenario crossing`, `random-fleet`,
+//! `bench-fleet`), and clear errors with a non-zero exit on bad input.
 
 use std::path::PathBuf;
-use std::process::Command;
 
-fn hexa() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hexa"));
-    c.current_dir(root());
-    c
-}
+mod support;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use support::{hexa, root, tmp as scratch};
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hexa-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp dir");
-    dir
+    scratch("cli", name)
 }
 
 #[test]
@@ -705,4 +697,101 @@ fn swaps_of_four_and_eight_vehicles_with_the_papers_noise_keep_apart_and_arrive(
         !out.status.success() && err.contains("vehicles") && err.contains("uav0"),
         "{err}"
     );
+}
+
+/// The other fleet benchmarks as a user writes them, their bad options refused by name, and
+/// `hexa bench-fleet` on the smallest fleet of each layout (lockstep, as processes).
+#[test]
+fn crossing_and_random_fleets_are_written_and_bench_fleet_flies_them() {
+    let dir = tmp("fleet-layouts");
+    for (args, file) in [
+        (
+            vec!["scenario", "crossing", "--vehicles", "4"],
+            "crossing.toml",
+        ),
+        (
+            vec!["scenario", "random-fleet", "--seed", "7", "--vehicles", "4"],
+            "random.toml",
+        ),
+    ] {
+        let path = dir.join(file);
+        let out = hexa()
+            .args(&args)
+            .arg("-o")
+            .arg(&path)
+            .output()
+            .expect("runs");
+        assert!(out.status.success(), "{args:?}: {out:?}");
+        let text = std::fs::read_to_string(&path).expect("written");
+        assert_eq!(text.matches("[[vehicles]]").count(), 4, "{file}");
+    }
+    for (args, field) in [
+        (
+            vec![
+                "scenario",
+                "crossing",
+                "--vehicles",
+                "4",
+                "--spacing",
+                "0.1",
+            ],
+            "--spacing",
+        ),
+        (
+            vec![
+                "scenario",
+                "random-fleet",
+                "--seed",
+                "1",
+                "--vehicles",
+                "40",
+                "--area",
+                "4",
+            ],
+            "--area",
+        ),
+        (vec!["bench-fleet", "--vehicles", "1"], "--vehicles"),
+    ] {
+        let out = hexa().args(&args).output().expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} was accepted");
+        assert!(err.contains(field), "{args:?}: {err}");
+    }
+    for layout in ["crossing", "random"] {
+        let json = dir.join(format!("{layout}.json"));
+        let out = hexa()
+            .args([
+                "bench-fleet",
+                "--vehicles",
+                "2",
+                "--layout",
+                layout,
+                "--noise",
+                "none",
+            ])
+            .arg("--out")
+            .arg(dir.join(layout))
+            .arg("--json")
+            .arg(&json)
+            .output()
+            .expect("runs");
+        assert!(out.status.success(), "bench-fleet {layout}: {out:?}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+        let row = &v["rows"][0];
+        assert_eq!(row["vehicles"], 2);
+        assert_eq!(row["separation_violations"], 0, "{layout}: {row}");
+        assert_eq!(row["obstacle_violations"], 0, "{layout}: {row}");
+        assert!(
+            row["messages_per_s"].as_f64().is_some_and(|m| m > 100.0),
+            "{row}"
+        );
+        assert!(row["cpu_s"].as_f64().is_some_and(|c| c > 0.0), "{row}");
+        assert!(
+            row["farthest_from_goal_m"]
+                .as_f64()
+                .is_some_and(|g| g < 0.1),
+            "{row}"
+        );
+    }
 }

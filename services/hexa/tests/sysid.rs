@@ -3,24 +3,18 @@
 
 use hexa_model::{Dynamics, ModelFile};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn hexa(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hexa"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .expect("runs")
-}
+mod support;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use support::tmp as scratch;
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hexa-sysid-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp dir");
-    dir
+    scratch("sysid", name)
+}
+
+fn hexa(args: &[&str]) -> Output {
+    support::hexa().args(args).output().expect("runs")
 }
 
 fn text(o: &Output) -> (String, String) {

@@ -33,6 +33,14 @@ pub struct Args {
     /// log needs nothing else.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// How the run keeps time (`lockstep` or `realtime`), recorded in the log's metadata so
+    /// a report pairs a fleet's vehicles as the run did (by simulated time, or by the wall
+    /// clock).
+    #[arg(long, value_enum)]
+    pub clock: Option<hexa_service::Clock>,
+    /// The run's real-time speed-up, recorded with `--clock`.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
     /// Flush at least this often \[s\].
     #[arg(long, default_value_t = 1.0)]
     pub flush_s: f64,
@@ -128,6 +136,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     )?;
     let out = output_path(&args.out);
     let mut rec = Recorder::create(&out, Duration::from_secs_f64(args.flush_s.max(0.01)))?;
+    if let Some(clock) = args.clock {
+        rec.record_clock(&clock.flag_value(), args.speed)?;
+    }
     // The vehicles recorded: a fleet's every vehicle (and the bus's own, where the ground
     // services beat), or the bus's vehicle.
     let mut vehicles: Vec<(VehicleId, SceneSettings)> = Vec::new();

@@ -4,9 +4,11 @@
 //! substep on `true_state`.
 //!
 //! **Watchdog**: without a valid command (finite, known mode) for `--command-timeout-s`
-//! (default 0.3 s of simulated time) it commands zero velocity — failsafe hover — and says so
-//! in its health message; tracking resumes as soon as fresh commands return. A non-finite
-//! command is counted and ignored: NaN never reaches the integrator.
+//! (default 0.3 s of simulated time) it brakes the vehicle to a stop and hovers — failsafe
+//! (`--failsafe zero-velocity`: zero velocity at once, and the vehicle coasts; see
+//! `failsafe.rs`) — and says so in its health message and on stdout (`failsafe: hover from
+//! t = …`, `failsafe: commands again at t = …`); tracking resumes as soon as fresh commands
+//! return. A non-finite command is counted and ignored: NaN never reaches the integrator.
 //!
 //! **Envelope and source** (`hexa_service::CommandGate`): commands are bounded to the
 //! scenario's input limits and rate limits (absurd values refused), and one source commands at
@@ -33,14 +35,16 @@
 #![warn(missing_docs)]
 
 mod autopilot;
+mod failsafe;
 mod loop_latency;
 mod mavlink_vehicle;
 mod pacer;
 
+pub use failsafe::{BRAKE_GAIN, Failsafe};
 pub use mavlink_vehicle::MavlinkArgs;
 
 use hexa_bus::{Bus, topics};
-use hexa_model::Input;
+use hexa_model::{Input, State};
 use hexa_msgs::{Health, HealthState, ServiceKind, StateSource, VehicleState, VelocityCommand};
 use hexa_service::{
     Clock, CommandEnvelope, CommandGate, Heartbeat, ServiceArgs, StopFlag, Verdict, defaults,
@@ -57,9 +61,13 @@ pub struct Args {
     /// Common service flags.
     #[command(flatten)]
     pub common: ServiceArgs,
-    /// Failsafe hover after this long without a valid command \[s, simulated time\].
+    /// The failsafe after this long without a valid command \[s, simulated time\].
     #[arg(long, default_value_t = defaults::COMMAND_TIMEOUT_S)]
     pub command_timeout_s: f64,
+    /// The failsafe: brake to a stop, then hover; or command zero velocity at once (coast).
+    /// (With --mavlink the simulated autopilot's offboard-loss hold applies instead.)
+    #[arg(long, value_enum, default_value_t = Failsafe::Brake)]
+    pub failsafe: Failsafe,
     /// Lockstep: wall seconds to wait for the command of a tick before treating it as missing.
     #[arg(long, default_value_t = defaults::LOCKSTEP_WAIT_S)]
     pub lockstep_wait_s: f64,
@@ -81,26 +89,69 @@ struct Watchdog {
     timeout_s: f64,
     last_valid_s: f64,
     command: Input,
+    failsafe: Failsafe,
+    input_max: [f64; 4],
     gate: CommandGate,
     /// Control-loop latency: state publication → command received.
     latency: LoopLatency,
+    /// Since when the failsafe holds (simulated time), while it does.
+    failsafe_since_s: Option<f64>,
+    /// Failsafe episodes so far and their simulated time in all.
+    failsafe_episodes: u64,
+    failsafe_s: f64,
 }
 
 impl Watchdog {
-    fn new(timeout_s: f64, envelope: CommandEnvelope) -> Self {
+    fn new(timeout_s: f64, failsafe: Failsafe, envelope: CommandEnvelope) -> Self {
         Self {
             timeout_s,
             last_valid_s: 0.0,
             command: Input::zeros(),
+            failsafe,
+            input_max: envelope.input_max,
             gate: CommandGate::new(envelope, timeout_s),
             latency: LoopLatency::new(),
+            failsafe_since_s: None,
+            failsafe_episodes: 0,
+            failsafe_s: 0.0,
         }
+    }
+
+    /// Notes whether the failsafe holds at `now_s`, and says on stdout when it begins and
+    /// ends (`failsafe: …` lines a supervisor or test can read beside `ready`).
+    fn observe(&mut self, failsafe: bool, now_s: f64) {
+        match (self.failsafe_since_s, failsafe) {
+            (None, true) => {
+                self.failsafe_since_s = Some(now_s);
+                self.failsafe_episodes += 1;
+                println!(
+                    "failsafe: hover from t = {now_s:.2} s (no valid command since t = {:.2} s)",
+                    self.last_valid_s
+                );
+            }
+            (Some(since), false) => {
+                self.failsafe_since_s = None;
+                self.failsafe_s += now_s - since;
+                println!(
+                    "failsafe: commands again at t = {now_s:.2} s after {:.2} s of hover",
+                    now_s - since
+                );
+            }
+            _ => {}
+        }
+    }
+
+    /// Failsafe episodes and their simulated time in all, up to `now_s`.
+    fn failsafe_totals(&self, now_s: f64) -> (u64, f64) {
+        let open = self.failsafe_since_s.map_or(0.0, |since| now_s - since);
+        (self.failsafe_episodes, self.failsafe_s + open)
     }
 
     /// Takes a command if the gate lets it through (bounded); true when it did.
     fn offer(&mut self, c: &VelocityCommand, now_s: f64) -> bool {
         if now_s - self.last_valid_s > self.timeout_s + 1e-9 {
-            // The plant has been applying zero: limit the next step from there.
+            // The plant has been in its failsafe (braked to rest, then zero): the next step
+            // is limited from zero, as the controller assumes after such a gap.
             self.gate.hovering();
         }
         match self.gate.offer(c, now_s) {
@@ -134,10 +185,10 @@ impl Watchdog {
         }
     }
 
-    /// The command to apply now, and whether the failsafe is active.
-    fn apply(&self, now_s: f64) -> (Input, bool) {
+    /// The command to apply now from the true state `x`, and whether the failsafe is active.
+    fn apply(&self, now_s: f64, x: &State) -> (Input, bool) {
         if now_s - self.last_valid_s > self.timeout_s + 1e-9 {
-            (Input::zeros(), true)
+            (self.failsafe.input(x, &self.input_max), true)
         } else {
             (self.command, false)
         }
@@ -197,7 +248,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let h = scenario.spec.run.plant_substep_s;
     let substeps = plant.substeps_per_period();
     let ticks = scenario.ticks();
-    let mut watchdog = Watchdog::new(args.command_timeout_s, envelope(&scenario));
+    let mut watchdog = Watchdog::new(args.command_timeout_s, args.failsafe, envelope(&scenario));
     let mut true_seq = 0u64;
     let mut publish_true = |s: TrueSample, p: &mut hexa_bus::Publisher<VehicleState>| {
         let m = VehicleState::new(s.t_s, true_seq, s.x.into(), StateSource::True);
@@ -231,7 +282,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                         None => {}
                     }
                 }
-                let (u, failsafe) = watchdog.apply(t);
+                let (u, failsafe) = watchdog.apply(t, &plant.true_sample().x);
+                watchdog.observe(failsafe, t);
                 let mut err = Ok(());
                 plant.advance_period(&u, |s| {
                     if err.is_ok() {
@@ -255,7 +307,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     let due = pacer.wall_at(end_s);
                     // Receive until the substep has passed; a command takes effect from its
                     // arrival (the substep is integrated in two pieces), as on a vehicle.
-                    let before = watchdog.apply(now_s).0;
+                    let before = watchdog.apply(now_s, &plant.true_sample().x).0;
                     let mut switch = 1.0;
                     while let Some(wait) = due.checked_duration_since(Instant::now()) {
                         match commands.recv_timeout(wait)? {
@@ -272,7 +324,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     while let Some(c) = commands.try_recv()? {
                         watchdog.offer(&c, end_s);
                     }
-                    let (after, failsafe) = watchdog.apply(end_s);
+                    let (after, failsafe) = watchdog.apply(end_s, &plant.true_sample().x);
+                    watchdog.observe(failsafe, end_s);
                     let (before, after, switch) = if plant.command_delay_s() > 0.0 {
                         // With dead time, commands take effect at substep resolution.
                         let u = plant.delayed(&after, now_s);
@@ -308,8 +361,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         |h| watchdog.fill(h),
     )?;
     let gate = watchdog.gate.counts();
+    let (episodes, failsafe_s) = watchdog.failsafe_totals(last.t_s);
     eprintln!(
-        "plant-sim: done at t = {:.2} s; commands received {}, refused {}, clamped {}, foreign {} ({} sources), gaps {}",
+        "plant-sim: done at t = {:.2} s; commands received {}, refused {}, clamped {}, foreign {} ({} sources), gaps {}; failsafe hover {failsafe_s:.2} s in {episodes} episodes",
         last.t_s,
         commands.stats().received,
         gate.refused,

@@ -27,6 +27,11 @@ pub(crate) type Svc = ipc_threadsafe::Service;
 const MAX_PUBLISHERS: usize = 8;
 /// Subscribers per topic (controller, logger, bridges, tools).
 const MAX_SUBSCRIBERS: usize = 16;
+/// Subscribers of a vehicle's `plan`: every other vehicle's controller in a fleet, the
+/// logger, bridges and tools (a fleet of up to 64 vehicles on one host).
+const MAX_PLAN_SUBSCRIBERS: usize = 72;
+/// A plan subscriber's buffer: a controller reads the newest plan every tick.
+const PLAN_BUFFER: usize = 16;
 /// Nodes per topic.
 const MAX_NODES: usize = 32;
 /// Samples a subscriber can hold unread before the oldest is overwritten (counted as a gap).
@@ -97,6 +102,12 @@ impl IoxContext {
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, BusError>
     {
         let name = self.service_name(vehicle, topic)?;
+        // Every process opens a topic with the same quality of service; a fleet's plans are
+        // read by every other vehicle.
+        let (max_subscribers, buffer) = match topic {
+            TopicName::Plan => (MAX_PLAN_SUBSCRIBERS, PLAN_BUFFER),
+            _ => (MAX_SUBSCRIBERS, BUFFER),
+        };
         // A crash during another process's creation of this service can leave it half made
         // for a moment (iceoryx2#1584): retry briefly after sweeping dead nodes.
         let mut last = None;
@@ -106,9 +117,9 @@ impl IoxContext {
                 .service_builder(&name)
                 .publish_subscribe::<T>()
                 .max_publishers(MAX_PUBLISHERS)
-                .max_subscribers(MAX_SUBSCRIBERS)
-                .max_nodes(MAX_NODES)
-                .subscriber_max_buffer_size(BUFFER)
+                .max_subscribers(max_subscribers)
+                .max_nodes(MAX_NODES.max(max_subscribers + MAX_PUBLISHERS))
+                .subscriber_max_buffer_size(buffer)
                 .history_size(HISTORY)
                 .enable_safe_overflow(true)
                 .open_or_create()
@@ -137,8 +148,8 @@ impl IoxContext {
             .service_builder(&name)
             .event()
             .max_notifiers(MAX_PUBLISHERS * 2)
-            .max_listeners(MAX_SUBSCRIBERS * 2)
-            .max_nodes(MAX_NODES)
+            .max_listeners(MAX_PLAN_SUBSCRIBERS.max(MAX_SUBSCRIBERS * 2))
+            .max_nodes(MAX_NODES.max(MAX_PLAN_SUBSCRIBERS + MAX_PUBLISHERS))
             .open_or_create()
             .map_err(|e| BusError::iox("opening the topic's event service", e))
     }

@@ -216,19 +216,20 @@ pub fn plan(
     msg.problem().is_none().then_some(msg)
 }
 
-/// The plan a vehicle of a fleet announces after its tick at `t`: the NMPC's plan when it
-/// planned from `t` ([`plan`]); otherwise (the tick failed or was refused) one point where
-/// the vehicle is, `here`, so the others keep out of a vehicle that is hovering. `None` only
-/// when `here` or `radius_m` is not a finite, usable value.
+/// The plan a vehicle of a fleet announces after its tick at `t`: `tick_plan`, the plan that
+/// tick made ([`hexa_nmpc::Nmpc::plan_made_at`]), as [`plan`] turns it — stamped with its own
+/// start, which is later than `t` by the dead time the tick compensated; otherwise (the tick
+/// failed or was refused) one point where the vehicle is, `here`, stamped `t`, so the others
+/// keep out of a vehicle that is hovering. `None` only when `here` or `radius_m` is not a
+/// finite, usable value.
 pub fn announced_plan(
-    nmpc_plan: Option<&hexa_nmpc::Plan>,
+    tick_plan: Option<&hexa_nmpc::Plan>,
     here: [f64; 3],
     meta: &TickMeta,
     sample_time_s: f64,
     radius_m: f64,
 ) -> Option<hexa_msgs::Plan> {
-    nmpc_plan
-        .filter(|p| p.t0_s == meta.stamp_s)
+    tick_plan
         .and_then(|p| plan(p, meta, sample_time_s, radius_m))
         .or_else(|| {
             let msg = hexa_msgs::Plan::new(

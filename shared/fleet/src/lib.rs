@@ -176,6 +176,18 @@ impl Peers {
         }
     }
 
+    /// True when every other vehicle heard from so far is silent at `now` (its newest plan
+    /// older than `hover_after_s`) — none heard yet is not silence. One vehicle going quiet is
+    /// a vehicle whose controller stopped (it hovers by its watchdog); all of them at once is
+    /// most likely this vehicle's own link (with one other vehicle the two look the same).
+    pub fn all_silent(&self, now: f64) -> bool {
+        !self.peers.is_empty()
+            && self
+                .peers
+                .iter()
+                .all(|p| now - p.plan.stamp_s > self.settings.hover_after_s)
+    }
+
     /// The vehicles whose plans are kept.
     pub fn vehicles(&self) -> impl Iterator<Item = &str> {
         self.peers.iter().map(|p| p.vehicle.as_str())
@@ -267,6 +279,18 @@ mod tests {
         assert_eq!(peers.refused(), 2);
         assert_eq!(peers.vehicles().collect::<Vec<_>>(), ["uav1"]);
         assert!((at(&peers, 10.0, 10.0).1[0]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn all_silent_only_when_every_vehicle_heard_has_gone_quiet() {
+        let mut peers = Peers::new("uav0", 0.0, PeerSettings::default()).expect("valid");
+        assert!(!peers.all_silent(100.0), "none heard yet is not silence");
+        peers.receive("uav1", &plan(10.0, 0.0)).expect("usable");
+        peers.receive("uav2", &plan(10.5, 0.0)).expect("usable");
+        assert!(!peers.all_silent(11.2), "uav2 is 0.7 s old");
+        assert!(peers.all_silent(11.6), "both older than hover_after_s");
+        peers.receive("uav2", &plan(11.5, 0.0)).expect("usable");
+        assert!(!peers.all_silent(11.6), "uav2 heard again");
     }
 
     #[test]

@@ -30,3 +30,11 @@ pub const SCENARIO_METADATA: &str = "hexa.scenario";
 pub const SCENARIO_PATH_KEY: &str = "path";
 /// The scenario file's TOML text in [`SCENARIO_METADATA`].
 pub const SCENARIO_TOML_KEY: &str = "toml";
+/// The metadata record saying how the run kept time: keys [`CLOCK_KEY`] (`lockstep` or
+/// `realtime`) and [`SPEED_KEY`] (the real-time speed-up), so a report pairs a fleet's
+/// vehicles by simulated time or by the wall clock as the run did.
+pub const RUN_METADATA: &str = "hexa.run";
+/// The clock in [`RUN_METADATA`].
+pub const CLOCK_KEY: &str = "clock";
+/// The speed-up in [`RUN_METADATA`].
+pub const SPEED_KEY: &str = "speed";

@@ -236,6 +236,20 @@ impl Log {
     }
 }
 
+impl Log {
+    /// How the run kept time, as the logger recorded it: the clock (`lockstep` or `realtime`)
+    /// and the speed-up; `None` in a log that does not say.
+    pub fn clock(&self) -> Option<(&str, f64)> {
+        let m = self.metadata.get(crate::RUN_METADATA)?;
+        let clock = m.get(crate::CLOCK_KEY)?;
+        let speed = m
+            .get(crate::SPEED_KEY)
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1.0);
+        Some((clock, speed))
+    }
+}
+
 /// Every whole metadata record, in file order, up to the first unreadable record.
 pub(crate) fn read_metadata(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
     let mut out = BTreeMap::new();

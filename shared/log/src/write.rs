@@ -267,6 +267,16 @@ impl Recorder {
         self.write_metadata(crate::SCENARIO_METADATA, entries)
     }
 
+    /// Records how the run keeps time (`clock` as `--clock` spells it, its `speed`) as the
+    /// [`RUN_METADATA`](crate::RUN_METADATA) record.
+    pub fn record_clock(&mut self, clock: &str, speed: f64) -> Result<(), RecorderError> {
+        let entries = BTreeMap::from([
+            (crate::CLOCK_KEY.to_string(), clock.to_string()),
+            (crate::SPEED_KEY.to_string(), speed.to_string()),
+        ]);
+        self.write_metadata(crate::RUN_METADATA, entries)
+    }
+
     /// Messages recorded per topic.
     pub fn counts(&self) -> &BTreeMap<String, u64> {
         &self.counts

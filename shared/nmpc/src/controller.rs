@@ -188,6 +188,8 @@ pub struct Nmpc {
     shifted: Shifted,
     ref_pose: Vec<Pose>,
     in_force: PlanInForce,
+    /// The loop time of the tick that made the plan in force, when the last tick made it.
+    planned_at_s: Option<f64>,
 }
 
 impl Nmpc {
@@ -241,6 +243,7 @@ impl Nmpc {
             shifted: Shifted::default(),
             ref_pose: vec![Pose::zeros(); n + 1],
             in_force: PlanInForce::none(n),
+            planned_at_s: None,
             model,
             settings,
             rk,
@@ -274,9 +277,16 @@ impl Nmpc {
         self.in_force.current()
     }
 
+    /// The plan the tick at loop time `t` made, if that tick was the last and made one. It
+    /// starts at `t` plus the dead time the tick compensated (its `t0_s`), not at `t`.
+    pub fn plan_made_at(&self, t: f64) -> Option<&Plan> {
+        self.plan().filter(|_| self.planned_at_s == Some(t))
+    }
+
     /// Forgets the warm start and the last plan (e.g. after a reset of the vehicle).
     pub fn reset(&mut self) {
         self.in_force.reset();
+        self.planned_at_s = None;
         self.short_sides_wait = 0;
         self.estimator.reset();
         self.margin.reset();
@@ -290,6 +300,7 @@ impl Nmpc {
         deadline: Deadline,
     ) -> Result<TickResult, TickError> {
         let started = Instant::now();
+        self.planned_at_s = None;
         self.check(input)?;
         let mut shifted = std::mem::take(&mut self.shifted);
         let result = self.solve_tick(input, deadline, started, &mut shifted);
@@ -306,6 +317,7 @@ impl Nmpc {
         started: Instant,
         shifted: &mut Shifted,
     ) -> Result<TickResult, TickError> {
+        let tick_s = input.time_s;
         let input = &self.filter(input, shifted);
         crate::obstacles::predict_spheres(
             &mut self.spheres,
@@ -355,6 +367,7 @@ impl Nmpc {
         }
         let command = if have_iterate {
             telemetry.mode = CommandMode::Tracking;
+            self.planned_at_s = Some(tick_s);
             self.in_force.adopt(
                 &self.guess.u,
                 input,

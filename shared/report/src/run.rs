@@ -112,7 +112,12 @@ impl Run {
         Ok(Self::from_log(log_path, spec, metrics, &log))
     }
 
-    fn from_log(log_path: &Path, spec: ScenarioFile, metrics: Metrics, log: &Log) -> Self {
+    pub(crate) fn from_log(
+        log_path: &Path,
+        spec: ScenarioFile,
+        metrics: Metrics,
+        log: &Log,
+    ) -> Self {
         let path: Vec<PathSample> = log
             .true_state
             .iter()
@@ -208,7 +213,11 @@ pub(crate) fn decimate<T: Copy>(v: &[T], max_points: usize) -> Vec<T> {
     out
 }
 
-fn scenario(log: &Log, log_path: &Path, source: &RunSource) -> Result<ScenarioFile, ReportError> {
+pub(crate) fn scenario(
+    log: &Log,
+    log_path: &Path,
+    source: &RunSource,
+) -> Result<ScenarioFile, ReportError> {
     let (origin, text) = match source {
         RunSource::File(p) => (
             p.display().to_string(),

@@ -174,29 +174,18 @@ impl RandomScenario {
             obstacles.push(obstacle);
         }
         let nominal = models.join(if self.mismatch {
-            "mismatch-el.toml"
+            MISMATCH_MODEL
         } else {
             "paper-dmd.toml"
         });
-        let (mismatch, delay, wind) = if self.mismatch {
-            let lag = draw.uniform(0.0, 0.15);
-            let drag = draw.uniform(0.0, 0.1);
-            let speed = draw.uniform(0.0, 1.8);
-            let heading = draw.uniform(0.0, std::f64::consts::TAU);
-            (
-                MismatchSpec {
-                    actuator_lag_s: lag,
-                    quadratic_drag: [drag, drag, 0.0, 0.0],
-                },
-                if draw.next_u64() & 1 == 0 { 0.1 } else { 0.0 },
-                WindSpec {
-                    mean_velocity: [speed * heading.cos(), speed * heading.sin(), 0.0],
-                    gust_std: draw.uniform(0.0, 0.5),
-                    ..WindSpec::default()
-                },
-            )
+        let PlantMismatch {
+            mismatch,
+            command_delay_s: delay,
+            wind,
+        } = if self.mismatch {
+            PlantMismatch::draw(&mut draw)
         } else {
-            (MismatchSpec::default(), 0.0, WindSpec::default())
+            PlantMismatch::none()
         };
         let noise = if self.paper_noise {
             NoiseSpec::paper()
@@ -240,6 +229,53 @@ impl RandomScenario {
             obstacles,
             excitation: None,
             vehicles: Vec::new(),
+        }
+    }
+}
+
+/// What `--mismatch` puts between the plant and the controller's model (both on
+/// [`MISMATCH_MODEL`]): actuator lag, drag, a command dead time and wind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantMismatch {
+    /// Actuator lag and drag.
+    pub mismatch: MismatchSpec,
+    /// Command dead time \[s\].
+    pub command_delay_s: f64,
+    /// Mean wind and gusts.
+    pub wind: WindSpec,
+}
+
+/// The nominal model file of a mismatched scenario (plant and controller).
+pub const MISMATCH_MODEL: &str = "mismatch-el.toml";
+
+impl PlantMismatch {
+    /// None: the plant is the controller's model.
+    pub fn none() -> Self {
+        Self {
+            mismatch: MismatchSpec::default(),
+            command_delay_s: 0.0,
+            wind: WindSpec::default(),
+        }
+    }
+
+    /// Drawn from `draw`: lag 0–0.15 s, drag 0–0.1, wind 0–1.8 m/s from any heading with
+    /// gusts of 0–0.5 m/s, and a dead time of 0.1 s half the time.
+    pub fn draw(draw: &mut Draw) -> Self {
+        let lag = draw.uniform(0.0, 0.15);
+        let drag = draw.uniform(0.0, 0.1);
+        let speed = draw.uniform(0.0, 1.8);
+        let heading = draw.uniform(0.0, std::f64::consts::TAU);
+        Self {
+            mismatch: MismatchSpec {
+                actuator_lag_s: lag,
+                quadratic_drag: [drag, drag, 0.0, 0.0],
+            },
+            command_delay_s: if draw.next_u64() & 1 == 0 { 0.1 } else { 0.0 },
+            wind: WindSpec {
+                mean_velocity: [speed * heading.cos(), speed * heading.sin(), 0.0],
+                gust_std: draw.uniform(0.0, 0.5),
+                ..WindSpec::default()
+            },
         }
     }
 }

@@ -11,14 +11,19 @@
 
 mod disturbances;
 mod fleet;
+mod fleet_benchmarks;
 mod generate;
 mod mismatch;
 mod obstacles;
 mod reference;
 
 pub use disturbances::{Noise, NoiseSpec, WindSpec};
-pub use fleet::{SwapScenario, VehicleSpec};
-pub use generate::{Draw, RandomScenario};
+pub use fleet::VehicleSpec;
+pub use fleet_benchmarks::{
+    CRUISE_SPEED, CrossingScenario, FLEET_SLOTS_MAX, FleetOptions, RandomFleetScenario,
+    START_CLEARANCE_M, SwapScenario,
+};
+pub use generate::{Draw, MISMATCH_MODEL, PlantMismatch, RandomScenario};
 pub use hexa_sysid::{ExcitationSpec, SignalKind};
 pub use mismatch::MismatchSpec;
 pub use obstacles::{Axis, Motion, ObstacleSpec, random_field};

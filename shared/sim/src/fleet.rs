@@ -124,8 +124,14 @@ pub fn run_fleet_lockstep(
             };
             let here = [measured[0], measured[1], measured[2]];
             plans.push(
-                hexa_convert::announced_plan(m.controller.nmpc().plan(), here, &meta, ts, radius)
-                    .ok_or_else(|| SimError::External(format!("no plan to announce at t = {t}")))?,
+                hexa_convert::announced_plan(
+                    m.controller.nmpc().plan_made_at(t),
+                    here,
+                    &meta,
+                    ts,
+                    radius,
+                )
+                .ok_or_else(|| SimError::External(format!("no plan to announce at t = {t}")))?,
             );
         }
         published = plans;

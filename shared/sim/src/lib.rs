@@ -15,6 +15,7 @@ mod metrics;
 mod model_comparison;
 mod plant;
 mod random;
+mod reference_clock;
 mod runners;
 
 pub use closed_loop::{
@@ -27,4 +28,5 @@ pub use metrics::{ControlLoopLatency, Metrics, MetricsAccumulator, SolveTimes};
 pub use model_comparison::{ModelComparison, ModelRow, compare_models};
 pub use plant::{Plant, TrueSample};
 pub use random::{MeasurementNoise, Wind};
+pub use reference_clock::ReferenceClock;
 pub use runners::{ControllerRunner, PlantRunner};

@@ -1,6 +1,7 @@
 //! The simulated vehicle: the plant model integrated by RK4 at a fixed substep under a held
 //! command and the wind, optionally with unmodelled dynamics (`[plant.mismatch]`: a first-order
-//! actuator lag as extra states `u̇_a = (u − u_a)/τ` and quadratic drag `−c ∘ μ ∘ |μ|`).
+//! actuator lag as extra states `u̇_a = (u − u_a)/τ`, integrated exactly, and quadratic drag
+//! `−c ∘ μ ∘ |μ|`).
 
 use crate::random::Wind;
 use hexa_model::{Disturbance, Input, Rk4, State, VehicleModel};
@@ -58,26 +59,32 @@ impl Plant {
             return;
         }
         let (tau, c) = (self.mismatch.actuator_lag_s, self.mismatch.quadratic_drag);
-        let f = |x: &State, ua: &Input| -> (State, Input) {
-            let applied = if tau > 0.0 { *ua } else { *u };
-            let mut dx = self.model.derivative(x, &applied, d);
+        // The lag is linear with `u` held over the step: its output is integrated exactly,
+        // `u_a(s) = u + (u_a(0) − u) e^{−s/τ}`, and fed to RK4 at each stage's time. Explicit
+        // RK4 on the lag itself diverges once `h / τ` passes 2.8 (a lag shorter than the
+        // substep, which a drawn mismatch can be).
+        let ua0 = self.actuator;
+        let applied_at = |s: f64| -> Input {
+            if tau > 0.0 {
+                u + (ua0 - u) * (-s / tau).exp()
+            } else {
+                *u
+            }
+        };
+        let f = |x: &State, s: f64| -> State {
+            let mut dx = self.model.derivative(x, &applied_at(s), d);
             for i in 0..4 {
                 dx[4 + i] -= c[i] * x[4 + i] * x[4 + i].abs();
             }
-            let dua = if tau > 0.0 {
-                (u - ua) / tau
-            } else {
-                Input::zeros()
-            };
-            (dx, dua)
+            dx
         };
-        let (x, ua) = (self.state, self.actuator);
-        let (k1, l1) = f(&x, &ua);
-        let (k2, l2) = f(&(x + k1 * (0.5 * h)), &(ua + l1 * (0.5 * h)));
-        let (k3, l3) = f(&(x + k2 * (0.5 * h)), &(ua + l2 * (0.5 * h)));
-        let (k4, l4) = f(&(x + k3 * h), &(ua + l3 * h));
+        let x = self.state;
+        let k1 = f(&x, 0.0);
+        let k2 = f(&(x + k1 * (0.5 * h)), 0.5 * h);
+        let k3 = f(&(x + k2 * (0.5 * h)), 0.5 * h);
+        let k4 = f(&(x + k3 * h), h);
         self.state = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-        self.actuator = ua + (l1 + (l2 + l3) * 2.0 + l4) * (h / 6.0);
+        self.actuator = applied_at(h);
     }
 
     /// The true state.
@@ -150,5 +157,30 @@ impl Plant {
             self.wind.advance(h);
             self.substeps_done += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hexa_model::ModelFile;
+    use hexa_scenario::WindSpec;
+
+    #[test]
+    fn a_lag_shorter_than_the_substep_stays_bounded_and_settles_on_the_command() {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../deploy/models/mismatch-el.toml");
+        let model = ModelFile::load(&path).expect("model loads");
+        let wind = Wind::new(WindSpec::default(), 0);
+        let mut plant = Plant::new(model, 0.01, wind, State::zeros())
+            .expect("a valid substep")
+            .with_mismatch(MismatchSpec {
+                actuator_lag_s: 0.0018,
+                quadratic_drag: [0.02, 0.02, 0.0, 0.0],
+            });
+        let u = Input::new(0.5, -0.3, 0.2, 0.1);
+        plant.advance(&u, 2000, |_| {});
+        assert!(plant.state().iter().all(|v| v.is_finite() && v.abs() < 1e3));
+        assert!((plant.actuator - u).norm() < 1e-9, "{:?}", plant.actuator);
     }
 }

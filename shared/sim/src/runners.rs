@@ -5,6 +5,7 @@
 use crate::SimError;
 use crate::plant::{Plant, TrueSample};
 use crate::random::{MeasurementNoise, Wind};
+use crate::reference_clock::ReferenceClock;
 use hexa_model::{Input, State};
 use hexa_nmpc::{
     CommandMode, Deadline, Nmpc, ObstacleEstimate, ObstaclePath, Pose, Telemetry, TickError,
@@ -137,6 +138,7 @@ pub struct ControllerRunner {
     nmpc: Nmpc,
     scenario: Scenario,
     reference: Vec<Pose>,
+    clock: ReferenceClock,
     excitation: Option<Excitation>,
 }
 
@@ -167,6 +169,7 @@ impl ControllerRunner {
             nmpc: Nmpc::new(scenario.controller_model.clone(), settings)?,
             scenario: scenario.clone(),
             reference: Vec::new(),
+            clock: ReferenceClock::default(),
             excitation,
         })
     }
@@ -205,7 +208,7 @@ impl ControllerRunner {
         }
         let s = self.nmpc.settings();
         let (n, ts) = (s.horizon, s.sample_time_s);
-        crate::reference_window(&self.scenario, t, ts, n, &mut self.reference);
+        crate::reference_window(&self.scenario, self.clock.at(t), ts, n, &mut self.reference);
         self.nmpc.tick(
             &TickInput {
                 time_s: t,
@@ -217,6 +220,19 @@ impl ControllerRunner {
             },
             deadline,
         )
+    }
+
+    /// Resumes after a pause that began at `paused_from_s`, in which the vehicle was stopped:
+    /// the reference is read from then on at its point nearest `position` (see
+    /// [`ReferenceClock::resume`]). Returns the lag added \[s\].
+    pub fn resume_reference(&mut self, paused_from_s: f64, t: f64, position: [f64; 3]) -> f64 {
+        self.clock
+            .resume(&self.scenario.spec.reference, paused_from_s, t, position)
+    }
+
+    /// The reference's clock.
+    pub fn reference_clock(&self) -> ReferenceClock {
+        self.clock
     }
 
     /// The NMPC (settings, plan).
