@@ -3,9 +3,28 @@
 //! vehicle and may give its own initial state and reference (the scenario's `[initial]` and
 //! `[reference]` are the defaults it inherits). The benchmarks that write such files (swap,
 //! crossing, random) are in `fleet_benchmarks.rs`.
+//!
+//! **Obstacle slots.** Every controller of a fleet has one obstacle slot for each other
+//! vehicle and sphere, at least the default and at most [`FLEET_SLOTS_MAX`]
+//! ([`fleet_obstacle_slots`]): in a plane six vehicles fit around one at the separation
+//! (hexagonal packing), so a crowd at a meeting point needs about that many rows at once, and
+//! four slots let the fifth neighbour go unseen. The generators write that count; a fleet
+//! file that names no `controller.nmpc.obstacle_slots` gets it when it is read.
 
 use crate::{InitialSpec, Reference};
+use hexa_nmpc::NmpcSettings;
 use serde::{Deserialize, Serialize};
+
+/// The most obstacle slots a fleet's controllers are given (six neighbours in a plane, and
+/// two more for spheres or the next ring).
+pub const FLEET_SLOTS_MAX: usize = 8;
+
+/// Obstacle slots for each controller of a fleet of `vehicles` among `spheres` shared
+/// obstacles: one per other vehicle and sphere, between the default and [`FLEET_SLOTS_MAX`].
+pub fn fleet_obstacle_slots(vehicles: usize, spheres: usize) -> usize {
+    let least = NmpcSettings::default().obstacle_slots;
+    (vehicles.saturating_sub(1) + spheres).clamp(least, FLEET_SLOTS_MAX.max(least))
+}
 
 /// One `[[vehicles]]` entry.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

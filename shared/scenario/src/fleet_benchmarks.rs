@@ -10,16 +10,14 @@
 //! * **random** ([`RandomFleetScenario`]): starts and goals drawn in a square and an altitude
 //!   band, every start and every goal clear of the others, and static spheres on the way.
 //!
-//! Every controller has one obstacle slot for each other vehicle and sphere, at least the
-//! default and at most [`FLEET_SLOTS_MAX`]: in a plane six vehicles fit around one at the
-//! separation (hexagonal packing), so a crowd at a meeting point needs about that many rows
-//! at once, and four slots let the fifth neighbour go unseen.
+//! Every controller has the fleet's obstacle slots ([`fleet_obstacle_slots`]: one for each
+//! other vehicle and sphere, at least the default, at most 8), written into the file.
 //!
 //! The vehicles keep `2 r + r_safe` apart (their radius `r`, the controller's safety radius);
 //! every generator refuses a request whose starts (or goals) are closer than that plus
 //! [`START_CLEARANCE_M`].
 
-use crate::fleet::VehicleSpec;
+use crate::fleet::{VehicleSpec, fleet_obstacle_slots};
 use crate::generate::{Draw, MISMATCH_MODEL, PlantMismatch};
 use crate::{
     ControllerSpec, InitialSpec, Motion, NoiseSpec, ObstacleSpec, PlantSpec, Reference, RunSpec,
@@ -41,9 +39,6 @@ pub const HOLD_S: f64 = 2.0;
 pub const SETTLE_S: f64 = 15.0;
 /// Starts (and goals) keep this much more than `2 r + r_safe` apart \[m\].
 pub const START_CLEARANCE_M: f64 = 0.2;
-/// The most obstacle slots a fleet's controllers are given (six neighbours in a plane, and
-/// two more for spheres or the next ring).
-pub const FLEET_SLOTS_MAX: usize = 8;
 
 /// What every fleet benchmark shares.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -442,7 +437,6 @@ fn fleet_file(
     obstacles: Vec<ObstacleSpec>,
 ) -> ScenarioFile {
     let pose = |p: [f64; 3]| [p[0], p[1], p[2], 0.0];
-    let default_slots = NmpcSettings::default().obstacle_slots;
     let mut longest_s: f64 = 0.0;
     let vehicles: Vec<VehicleSpec> = legs
         .iter()
@@ -510,8 +504,7 @@ fn fleet_file(
             model,
             mode: crate::ControllerMode::Nmpc,
             nmpc: NmpcSettings {
-                obstacle_slots: (legs.len().saturating_sub(1) + obstacles.len())
-                    .clamp(default_slots, FLEET_SLOTS_MAX.max(default_slots)),
+                obstacle_slots: fleet_obstacle_slots(legs.len(), obstacles.len()),
                 ..NmpcSettings::default()
             },
         },

@@ -18,10 +18,10 @@ mod obstacles;
 mod reference;
 
 pub use disturbances::{Noise, NoiseSpec, WindSpec};
-pub use fleet::VehicleSpec;
+pub use fleet::{FLEET_SLOTS_MAX, VehicleSpec, fleet_obstacle_slots};
 pub use fleet_benchmarks::{
-    CRUISE_SPEED, CrossingScenario, FLEET_SLOTS_MAX, FleetOptions, RandomFleetScenario,
-    START_CLEARANCE_M, SwapScenario,
+    CRUISE_SPEED, CrossingScenario, FleetOptions, RandomFleetScenario, START_CLEARANCE_M,
+    SwapScenario,
 };
 pub use generate::{Draw, MISMATCH_MODEL, PlantMismatch, RandomScenario};
 pub use hexa_sysid::{ExcitationSpec, SignalKind};
@@ -217,12 +217,26 @@ impl Scenario {
         Self::parse(&text, path)
     }
 
-    /// Parses scenario text; `path` names it in errors and anchors relative model paths.
+    /// Parses scenario text; `path` names it in errors and anchors relative model paths. A
+    /// fleet whose file names no `controller.nmpc.obstacle_slots` gets the fleet's count
+    /// ([`fleet_obstacle_slots`]).
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        let spec: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        let parse_error = |e: toml::de::Error| ScenarioError::Parse {
             path: path.to_path_buf(),
             message: e.to_string(),
-        })?;
+        };
+        let mut spec: ScenarioFile = toml::from_str(text).map_err(parse_error)?;
+        if !spec.vehicles.is_empty() {
+            let table: toml::Table = toml::from_str(text).map_err(parse_error)?;
+            let slots_named = table
+                .get("controller")
+                .and_then(|c| c.get("nmpc"))
+                .is_some_and(|n| n.get("obstacle_slots").is_some());
+            if !slots_named {
+                spec.controller.nmpc.obstacle_slots =
+                    fleet_obstacle_slots(spec.vehicles.len(), spec.obstacles.len());
+            }
+        }
         Self::from_spec(spec, path)
     }
 

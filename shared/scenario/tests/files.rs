@@ -128,3 +128,62 @@ fn bad_scenarios_name_file_and_field() {
         assert!(msg.contains(field), "expected {field:?} in: {msg}");
     }
 }
+
+/// paper-sim.toml (3 spheres) as a fleet of `n` vehicles written by hand, its
+/// `obstacle_slots` line replaced by `slots_line`.
+fn hand_written_fleet(n: usize, slots_line: &str) -> Scenario {
+    let base = std::fs::read_to_string(dir().join("paper-sim.toml")).expect("read");
+    let line = base
+        .lines()
+        .find(|l| l.starts_with("obstacle_slots"))
+        .expect("paper-sim.toml names its obstacle slots");
+    let mut text = base.replacen(line, slots_line, 1);
+    for i in 0..n {
+        text.push_str(&format!("\n[[vehicles]]\nid = \"v{i}\"\n"));
+    }
+    Scenario::parse(&text, &dir().join("hand-written-fleet.toml")).expect("parses")
+}
+
+#[test]
+fn a_hand_written_fleet_gets_the_fleets_obstacle_slots_unless_it_names_them() {
+    // One slot per other vehicle and sphere, between the default and the most.
+    assert_eq!(
+        hand_written_fleet(2, "")
+            .spec
+            .controller
+            .nmpc
+            .obstacle_slots,
+        4
+    );
+    assert_eq!(
+        hand_written_fleet(4, "")
+            .spec
+            .controller
+            .nmpc
+            .obstacle_slots,
+        6
+    );
+    assert_eq!(
+        hand_written_fleet(16, "")
+            .spec
+            .controller
+            .nmpc
+            .obstacle_slots,
+        hexa_scenario::FLEET_SLOTS_MAX
+    );
+    // Named, the file's count stands.
+    let named = hand_written_fleet(16, "obstacle_slots = 3");
+    assert_eq!(named.spec.controller.nmpc.obstacle_slots, 3);
+    // One vehicle is not a fleet: the default stands.
+    let base = std::fs::read_to_string(dir().join("paper-sim.toml")).expect("read");
+    let line = base
+        .lines()
+        .find(|l| l.starts_with("obstacle_slots"))
+        .expect("named");
+    let one =
+        Scenario::parse(&base.replacen(line, "", 1), &dir().join("one.toml")).expect("parses");
+    assert_eq!(
+        one.spec.controller.nmpc.obstacle_slots,
+        hexa_nmpc::NmpcSettings::default().obstacle_slots
+    );
+}
