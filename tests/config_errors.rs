@@ -124,7 +124,7 @@ fn bad_scenarios_are_refused_naming_file_and_field() {
         ),
         (
             "horizon zero",
-            scenario_with("horizon = 20 ", "horizon = 0 "),
+            scenario_with("horizon = 30 ", "horizon = 0 "),
             "horizon",
         ),
         (

@@ -1,7 +1,8 @@
 //! `hexa bench-control`: the controller flown on many random scenarios (lockstep, one run per
 //! seed, spread over the cores), and the distribution of what matters: runs with any
 //! violation, clearance, tracking, tick time. With `--reference ipopt` a peer controller flies
-//! every seed too, on the same plant, noise and obstacles, and the two are compared per seed.
+//! every seed too, on the same plant, noise and obstacles, and the two are compared per seed;
+//! the peer poses the paper's horizon unless `--reference-horizon` says otherwise.
 
 use crate::reference::ReferenceKind;
 use crate::scenario_cmd::{RandomOptions, parse_seeds};
@@ -39,6 +40,9 @@ pub struct BenchControlArgs {
     /// `python3 -m pip install casadi`).
     #[arg(long, default_value = "python3")]
     pub python: PathBuf,
+    /// The peer's horizon `N` (default: the paper's, 20; hexa flies its own settings').
+    #[arg(long, default_value_t = hexa_nmpc::PAPER_HORIZON, value_parser = parse_horizon)]
+    pub reference_horizon: usize,
     /// NMPC settings for hexa on every seed instead of the defaults: a TOML file with the
     /// keys of a scenario's `[controller.nmpc]` table (absent keys keep their defaults).
     #[arg(long, value_name = "FILE")]
@@ -150,8 +154,11 @@ pub fn run(args: &BenchControlArgs) -> anyhow::Result<ExitCode> {
         } else {
             ""
         },
-        args.reference
-            .map_or_else(String::new, |r| format!(", beside {}", r.label()))
+        args.reference.map_or_else(String::new, |r| format!(
+            ", beside {} (its horizon N = {})",
+            r.label(),
+            args.reference_horizon
+        ))
     );
     std::thread::scope(|scope| {
         for _ in 0..jobs {
@@ -315,8 +322,10 @@ fn fly(
     let (reference, peer_ticks) = match args.reference {
         None => (None, Vec::new()),
         Some(peer) => {
+            let mut posed = scenario.clone();
+            posed.spec.controller.nmpc.horizon = args.reference_horizon;
             let mut controller = peer
-                .spawn(&args.python, &scenario)
+                .spawn(&args.python, &posed)
                 .with_context(|| format!("seed {seed}: starting the {} reference", peer.label()))?;
             let result = hexa_sim::run_lockstep_with(&scenario, &mut controller, |_| {})
                 .with_context(|| format!("seed {seed}, {} reference", peer.label()))?;
@@ -333,6 +342,16 @@ fn fly(
         hexa_ticks,
         peer_ticks,
     })
+}
+
+/// `--reference-horizon`: a whole number of samples in 1..=200.
+fn parse_horizon(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(n) if (1..=200).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "`{text}`: the horizon is a whole number of samples in 1..=200"
+        )),
+    }
 }
 
 /// `--nmpc FILE`: the settings, checked, or an error naming the file and the field.

@@ -47,7 +47,8 @@ pub struct Problem {
     /// Obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleEstimate>,
-    /// NMPC settings (absent keys: the paper's values; the horizon must match the reference).
+    /// NMPC settings (absent keys: the defaults, but an absent horizon is the reference's
+    /// length; a horizon given must match it).
     #[serde(default)]
     pub settings: Option<NmpcSettings>,
 }
@@ -111,7 +112,10 @@ pub fn solve(
         o.check()
             .map_err(|e| anyhow::anyhow!("obstacles[{i}].{e}"))?;
     }
-    let mut settings = problem.settings.clone().unwrap_or_default();
+    let mut settings = problem.settings.clone().unwrap_or_else(|| NmpcSettings {
+        horizon: problem.reference.len(),
+        ..NmpcSettings::default()
+    });
     settings.max_sqp_iterations = args.max_iterations;
     settings.explore_sides = usize::from(args.sides);
     if let Some(tol) = args.tolerance {
@@ -186,12 +190,31 @@ pub fn solve(
     })
 }
 
+/// A problem file's text: settings that name no horizon take the reference's length as theirs
+/// (one pose per stage), so a file written for any horizon reads as it was meant.
+pub fn parse_problem(text: &str) -> anyhow::Result<Problem> {
+    let mut value: serde_json::Value = serde_json::from_str(text)?;
+    let stages = value
+        .get("reference")
+        .and_then(serde_json::Value::as_array)
+        .map(Vec::len);
+    if let (Some(settings), Some(stages)) = (
+        value
+            .get_mut("settings")
+            .and_then(serde_json::Value::as_object_mut),
+        stages,
+    ) {
+        settings.entry("horizon").or_insert(stages.into());
+    }
+    Ok(serde_json::from_value(value)?)
+}
+
 /// Runs `hexa solve`.
 pub fn run(args: &SolveArgs) -> anyhow::Result<ExitCode> {
     let text = std::fs::read_to_string(&args.problem)
         .with_context(|| format!("reading {}", args.problem.display()))?;
-    let problem: Problem = serde_json::from_str(&text)
-        .with_context(|| format!("problem file {}", args.problem.display()))?;
+    let problem =
+        parse_problem(&text).with_context(|| format!("problem file {}", args.problem.display()))?;
     let base = args.problem.parent().unwrap_or(std::path::Path::new("."));
     let answer = solve(&problem, base, args)
         .with_context(|| format!("problem file {}", args.problem.display()))?;

@@ -50,12 +50,15 @@ impl InstanceKind {
 pub const INSTANCE_MODELS: [&str; 2] = ["paper-dmd.toml", "mismatch-el.toml"];
 
 /// Instance `seed`: its kind (seeds cycle through [`InstanceKind::ALL`]) and the problem.
-/// The chord term is off: the instances pose the rows at the samples, the problem IPOPT is
-/// given.
+/// The chord term is off and the horizon is the paper's: the instances pose the paper's OCP,
+/// the problem IPOPT is given.
 pub fn instance(seed: u64) -> (InstanceKind, Problem) {
     let kind = InstanceKind::ALL[(seed % InstanceKind::ALL.len() as u64) as usize];
     let mut draw = Draw::new(seed ^ 0x6f63_702d_696e_7374);
-    let mut settings = NmpcSettings::default();
+    let mut settings = NmpcSettings {
+        horizon: hexa_nmpc::PAPER_HORIZON,
+        ..NmpcSettings::default()
+    };
     settings.margin.between_samples = false;
     let n = settings.horizon;
     let ts = settings.sample_time_s;

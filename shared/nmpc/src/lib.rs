@@ -68,4 +68,6 @@ pub use obstacles::{ObstacleError, ObstacleEstimate, ObstaclePath};
 pub use outcome::{CommandMode, Telemetry, TickOutcome};
 pub use plan::{Plan, project_inputs};
 pub use riccati::RiccatiBackend;
-pub use settings::{NmpcSettings, QpBackendKind, QpSettings, SettingsError};
+pub use settings::{
+    DEFAULT_HORIZON, NmpcSettings, PAPER_HORIZON, QpBackendKind, QpSettings, SettingsError,
+};

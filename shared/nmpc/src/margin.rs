@@ -39,7 +39,8 @@ use serde::{Deserialize, Serialize};
 pub struct MarginSettings {
     /// `κ`: standard deviations of the position estimate kept as margin.
     pub noise_sigmas: f64,
-    /// `L`: the longest prediction (in ticks) whose residual is tracked; later stages use it.
+    /// `L`: the longest prediction (in ticks) whose residual is tracked; later stages use it
+    /// (default: the default horizon, so every stage has its own).
     pub residual_lags: usize,
     /// Factor by which the vehicle's residual envelope decays per tick (in (0, 1]).
     pub residual_decay: f64,
@@ -61,7 +62,7 @@ impl Default for MarginSettings {
     fn default() -> Self {
         Self {
             noise_sigmas: 3.0,
-            residual_lags: 20,
+            residual_lags: crate::settings::DEFAULT_HORIZON,
             residual_decay: 0.99,
             obstacle_residual_decay: 0.999,
             obstacle_prediction: ObstaclePrediction::Adaptive,

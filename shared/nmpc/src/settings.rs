@@ -1,4 +1,5 @@
-//! Controller settings with the paper's values (Table 5) as defaults, and their validation.
+//! Controller settings with the paper's values (Table 5) as defaults, the horizon excepted
+//! ([`DEFAULT_HORIZON`]), and their validation.
 
 use crate::dead_time::DeadTimeSettings;
 use crate::estimator::EstimatorSettings;
@@ -60,12 +61,23 @@ impl Default for QpSettings {
     }
 }
 
+/// The paper's horizon (Table 5: `N` = 20 samples of 0.1 s, 2 s of look-ahead): the OCP the
+/// IPOPT reference and the solver benchmarks pose.
+pub const PAPER_HORIZON: usize = 20;
+
+/// hexa's horizon: 30 samples, 3 s of look-ahead. The Riccati QP's cost is linear in `N`, so
+/// the longer horizon costs about half as much again per tick; seeing an obstacle a second
+/// earlier lets the rate-limited vehicle leave the reference less abruptly, which lowered the
+/// random benchmark's median rmse by about a fifth on every kind of scenario
+/// (`docs/measurements.md`, "The horizon").
+pub const DEFAULT_HORIZON: usize = 30;
+
 /// Settings of the NMPC. Structural ones (horizon, obstacle slots, integrator) are fixed when the
 /// controller is built; weights, bounds and limits may be changed between ticks.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NmpcSettings {
-    /// Horizon length `N` (stages).
+    /// Horizon length `N` (stages; default [`DEFAULT_HORIZON`], the paper's is [`PAPER_HORIZON`]).
     pub horizon: usize,
     /// Sample time `t_s` \[s\].
     pub sample_time_s: f64,
@@ -128,7 +140,7 @@ pub struct NmpcSettings {
 impl Default for NmpcSettings {
     fn default() -> Self {
         Self {
-            horizon: 20,
+            horizon: DEFAULT_HORIZON,
             sample_time_s: 0.1,
             rk4_substeps: 1,
             pose_weight: [1.0; 4],

@@ -29,7 +29,12 @@ fn oscillating(t: f64) -> ObstacleEstimate {
 /// The distance the last of `ticks` ticks (a hover at the origin) required at the end of the
 /// horizon from the obstacle, beyond its radius and `r_safe`.
 fn margin_after(prediction: ObstaclePrediction, ticks: usize) -> f64 {
-    let mut settings = NmpcSettings::default();
+    // The paper's 2 s horizon, for which the bounds below are worked out.
+    let mut settings = NmpcSettings {
+        horizon: hexa_nmpc::PAPER_HORIZON,
+        ..NmpcSettings::default()
+    };
+    settings.margin.residual_lags = hexa_nmpc::PAPER_HORIZON;
     settings.margin.obstacle_prediction = prediction;
     let n = settings.horizon;
     let r_safe = settings.safety_radius_m;

@@ -134,8 +134,16 @@ fn later_ticks_shift_the_warm_start_and_stay_feasible_riccati() {
 }
 
 fn converged_plan_meets_bounds_rates_dynamics_and_clearance(backend: QpBackendKind) {
-    let n = 20;
-    let mut nmpc = Nmpc::new(model(), settings_with(backend)).expect("builds");
+    // The paper's horizon: this reference is metres beyond what the bounds allow, and on such
+    // large residuals the Gauss-Newton SQP closes its dual residual only linearly (at N = 30 it
+    // is 6e-5 after 200 iterations, docs/nmpc.md#convergence); the test is of the converged
+    // plan, not of that tail.
+    let n = hexa_nmpc::PAPER_HORIZON;
+    let settings = NmpcSettings {
+        horizon: n,
+        ..settings_with(backend)
+    };
+    let mut nmpc = Nmpc::new(model(), settings).expect("builds");
     assert_eq!(nmpc.backend_name(), backend_name(backend));
     let x0 = State::from([0.0, 0.0, 7.0, 0.0, 0.4, 0.1, 0.0, 0.0]);
     let last = Input::new(0.3, 0.08, 0.0, 0.0);
@@ -179,7 +187,7 @@ fn backend_name(backend: QpBackendKind) -> &'static str {
 }
 
 fn later_ticks_shift_the_warm_start_and_stay_feasible(backend: QpBackendKind) {
-    let n = 20;
+    let n = hexa_nmpc::DEFAULT_HORIZON;
     let mut nmpc = Nmpc::new(model(), settings_with(backend)).expect("builds");
     let mut x = State::from([0.0, 0.0, 7.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     let mut last = Input::zeros();
@@ -227,7 +235,7 @@ impl QpBackend for FailingOnDemand {
 
 #[test]
 fn solver_failure_falls_back_to_the_shifted_plan_then_hover() {
-    let n = 20;
+    let n = hexa_nmpc::DEFAULT_HORIZON;
     let fail = Arc::new(AtomicBool::new(false));
     let f = fail.clone();
     let mut settings = NmpcSettings::default();
@@ -318,7 +326,7 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_hover() {
 
 #[test]
 fn bad_input_is_refused_with_a_typed_error() {
-    let n = 20;
+    let n = hexa_nmpc::DEFAULT_HORIZON;
     let mut nmpc = Nmpc::new(model(), NmpcSettings::default()).expect("builds");
     let reference = reference(n);
     let mut x = State::zeros();
@@ -352,10 +360,7 @@ fn bad_input_is_refused_with_a_typed_error() {
         .expect_err("must be refused");
     assert!(matches!(
         err,
-        hexa_nmpc::TickError::BadReference {
-            expected: 20,
-            got: 5
-        }
+        hexa_nmpc::TickError::BadReference { expected, got: 5 } if expected == n
     ));
     // A non-finite obstacle is skipped and counted; the tick still succeeds.
     let bad = [ObstacleEstimate {

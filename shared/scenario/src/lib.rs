@@ -152,7 +152,7 @@ pub struct ControllerSpec {
     /// What computes the commands (default `nmpc`).
     #[serde(default)]
     pub mode: ControllerMode,
-    /// NMPC settings; absent keys take the paper's values.
+    /// NMPC settings; absent keys take the defaults (the paper's values, the horizon excepted).
     #[serde(default)]
     pub nmpc: NmpcSettings,
 }

@@ -78,7 +78,7 @@ fn bad_scenarios_name_file_and_field() {
             "plant_substep_s = 0.03",
             "run.plant_substep_s",
         ),
-        ("horizon = 20", "horizon = 0", "controller.nmpc.horizon"),
+        ("horizon = 30", "horizon = 0", "controller.nmpc.horizon"),
         (
             "input_max = [1.0, 1.0, 1.0, 1.5]",
             "input_max = [1.0, 1.0, 1.0]",
