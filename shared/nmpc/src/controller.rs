@@ -451,6 +451,8 @@ impl Nmpc {
             self.guess.x[0] = input.state;
             self.slots_afresh();
             self.linearise();
+            // The last QP's solution lies on the side this one leaves: no warm start from it.
+            self.backend.start_cold_next();
             let mut side_telemetry = Telemetry {
                 outcome: TickOutcome::SolverFailure,
                 max_slack: 0.0,

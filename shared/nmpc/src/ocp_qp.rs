@@ -258,6 +258,11 @@ pub trait QpBackend: Send {
     fn name(&self) -> &'static str;
     /// Solves `qp`, writing into `out`. Must not allocate once warmed up.
     fn solve(&mut self, qp: &OcpQp, out: &mut OcpQpSolution) -> Result<QpStats, QpError>;
+    /// The next solve starts cold even if it continues the last one (a backend that warm
+    /// starts from its last solution must not, when the caller moved the linearisation
+    /// elsewhere, e.g. to another side of an obstacle). Nothing to do for a backend that
+    /// always starts cold.
+    fn start_cold_next(&mut self) {}
 }
 
 const _: () = assert!(NU == 4);

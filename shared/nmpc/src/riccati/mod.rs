@@ -128,4 +128,8 @@ impl QpBackend for RiccatiBackend {
         out.objective = objective;
         Ok(stats)
     }
+
+    fn start_cold_next(&mut self) {
+        self.ipm.start_cold_next();
+    }
 }

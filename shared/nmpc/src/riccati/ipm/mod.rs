@@ -116,6 +116,8 @@ pub(super) struct Ipm {
     last: Option<(State, Input)>,
     primal_data_scale: f64,
     dual_data_scale: f64,
+    /// Iterations of the current (or last) call of `iterate`.
+    iterations: u32,
 }
 
 /// Buffers for one step of iterative refinement: the Newton system's residual at a computed
@@ -174,8 +176,14 @@ impl Ipm {
             last: None,
             primal_data_scale: 1.0,
             dual_data_scale: 1.0,
+            iterations: 0,
             rows,
         }
+    }
+
+    /// The next solve starts cold whatever the last one was.
+    pub(super) fn start_cold_next(&mut self) {
+        self.last = None;
     }
 
     /// Index of the first row of soft slot `idx` (its multiplier is the soft row's).
@@ -205,8 +213,17 @@ impl Ipm {
             match self.iterate(qp, tolerance, max_iterations) {
                 Ok(done) => Ok(done),
                 Err(_) => {
+                    // The warm attempt's iterations are spent too: they are counted.
+                    let spent = self.iterations;
                     self.initialise(qp);
                     self.iterate(qp, tolerance, max_iterations)
+                        .map(|(stats, objective)| {
+                            let stats = QpStats {
+                                iterations: stats.iterations + spent,
+                                ..stats
+                            };
+                            (stats, objective)
+                        })
                 }
             }
         } else {
@@ -228,6 +245,7 @@ impl Ipm {
     ) -> Result<(QpStats, f64), QpError> {
         let reduced = tolerance.sqrt().min(1e-4).max(tolerance);
         let mut iterations = 0;
+        self.iterations = 0;
         self.best_score = f64::INFINITY;
         loop {
             let measures = self.residuals(qp, reduced);
@@ -285,6 +303,7 @@ impl Ipm {
             }
             self.take_step(alpha);
             iterations += 1;
+            self.iterations = iterations;
         }
     }
 
