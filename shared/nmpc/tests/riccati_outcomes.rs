@@ -1,7 +1,8 @@
 //! The Riccati backend's typed outcomes: non-finite data and data of other dimensions are
 //! refused, an empty input set and a negative slack penalty are infeasible before iterating,
 //! the iteration limit is reported, every soft-constrained instance is feasible (no failure on
-//! obstacles the inputs cannot avoid), and solving is deterministic and repeatable.
+//! obstacles the inputs cannot avoid), solving is deterministic and repeatable, and a cold
+//! start asked for (a side search's first QP) is the fresh backend's solve.
 
 mod random_qp;
 
@@ -146,4 +147,22 @@ fn solves_are_repeatable_and_write_the_conventions_the_sqp_reads() {
         let d = a.x[k + 1] - qp.a[k] * a.x[k] - qp.b[k] * a.u[k] - qp.c[k];
         assert!(d.amax() <= 1e-6);
     }
+}
+
+#[test]
+fn a_requested_cold_start_repeats_the_cold_solve() {
+    let qp = paper_instance(13);
+    let settings = QpSettings::default();
+    let mut backend = RiccatiBackend::new(&qp.dims, &settings);
+    let mut out = OcpQpSolution::new(&qp.dims);
+    let cold = backend.solve(&qp, &mut out).expect("solves");
+    let first = out.u.clone();
+    // The same (x̂, u_prev): the next SQP iteration of a tick, warm-started.
+    let warm = backend.solve(&qp, &mut out).expect("solves");
+    assert!(warm.iterations < cold.iterations, "{warm:?} vs {cold:?}");
+    // Asked to start cold, the backend solves exactly as a fresh one does.
+    backend.start_cold_next();
+    let again = backend.solve(&qp, &mut out).expect("solves");
+    assert_eq!(again, cold);
+    assert_eq!(out.u, first);
 }
