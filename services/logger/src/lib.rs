@@ -20,7 +20,7 @@ use hexa_msgs::{HealthState, Message, ServiceKind, Topic, TopicName, TopicVisito
 use hexa_scene::{SceneRecorder, SceneSettings};
 use hexa_service::{BusArgs, Heartbeat, StopFlag};
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// logger — records every topic to MCAP.
 #[derive(Debug, clap::Parser)]
@@ -59,13 +59,6 @@ struct Tap<T: Message> {
 trait Recording {
     /// The topic.
     fn topic(&self) -> TopicName;
-    /// Waits up to `timeout` for a message and records it; true when one came.
-    fn record_next(
-        &mut self,
-        rec: &mut Recorder,
-        view: &mut SceneRecorder,
-        timeout: Duration,
-    ) -> anyhow::Result<bool>;
     /// Records everything waiting; returns how many.
     fn drain(&mut self, rec: &mut Recorder, view: &mut SceneRecorder) -> anyhow::Result<usize>;
     /// The subscription's counters.
@@ -75,19 +68,6 @@ trait Recording {
 impl<T: Message> Recording for Tap<T> {
     fn topic(&self) -> TopicName {
         self.channel.topic().name()
-    }
-
-    fn record_next(
-        &mut self,
-        rec: &mut Recorder,
-        view: &mut SceneRecorder,
-        timeout: Duration,
-    ) -> anyhow::Result<bool> {
-        let Some(m) = self.sub.recv_timeout(timeout)? else {
-            return Ok(false);
-        };
-        view.record(rec, &self.channel, &m, hexa_msgs::wall_ns())?;
-        Ok(true)
     }
 
     fn drain(&mut self, rec: &mut Recorder, view: &mut SceneRecorder) -> anyhow::Result<usize> {
@@ -117,8 +97,13 @@ impl TopicVisitor for OpenTap<'_> {
     }
 }
 
-/// The topic whose arrivals pace the loop: the true state comes at the plant's substep rate.
-const PACING: TopicName = TopicName::TrueState;
+/// How often every subscription is drained. Each holds hundreds of samples and the busiest
+/// topic (the plant's substeps) brings one every 10 ms, so nothing waits long enough to be
+/// overwritten; and a pass costs one receive per subscription, so a fleet's logger costs in
+/// proportion to its messages, not to its subscriptions times their arrivals (a logger that
+/// woke for every vehicle's true state grew with the square of the fleet). A message is
+/// logged (MCAP `log_time`) up to this much after it arrived; its `publish_time` is its stamp.
+const PASS_PERIOD: Duration = Duration::from_millis(20);
 
 /// Topics whose sequence gaps the logger reports at exit: one publisher each (health has one
 /// per service, so its sequence numbers interleave; obstacles are recomputed per state).
@@ -170,7 +155,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             taps.push((i, t.visit(OpenTap(&bus, vehicle))?));
         }
     }
-    let pacing_wait = Duration::from_millis(10) / vehicles.len().max(1) as u32;
     let mut heartbeat = Heartbeat::new(&bus, ServiceKind::Logger)?;
     // The file last: tools read it from after the arrow.
     println!(
@@ -182,13 +166,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .join(" "),
         out.display()
     );
+    let mut next_pass = Instant::now();
     loop {
+        // Only a pass that drained nothing ends a stopping logger.
         let stopping = stop.is_set();
-        // The message waited for does not count: while the plant runs one always comes, and
-        // only a pass that drained nothing ends a stopping logger.
-        for (i, tap) in taps.iter_mut().filter(|(_, t)| t.topic() == PACING) {
-            tap.record_next(&mut rec, &mut views[*i], pacing_wait)?;
-        }
         let mut n = 0;
         for (i, tap) in &mut taps {
             n += tap.drain(&mut rec, &mut views[*i])?;
@@ -199,6 +180,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         heartbeat.beat(0.0, HealthState::Ok, &links, total)?;
         if stopping && n == 0 {
             break;
+        }
+        next_pass += PASS_PERIOD;
+        let now = Instant::now();
+        match next_pass.checked_duration_since(now) {
+            Some(rest) => std::thread::sleep(rest),
+            None => next_pass = now,
         }
     }
     let gaps: u64 = taps
