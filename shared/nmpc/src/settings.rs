@@ -37,16 +37,14 @@ pub struct QpSettings {
 }
 
 impl QpSettings {
-    /// The tolerance in force: the one set, or the backend's default. Riccati's (1e-4) is the
-    /// SQP's default `primal_tolerance`: each QP is solved as far as the SQP's own tests can
-    /// tell and no further. Its test is relative to the data and the iterate, so the obstacle
-    /// rows hold to about a tenth of a millimetre on the scale of a flight; a decade tighter
-    /// cost a quarter more interior-point iterations per tick and changed no random
-    /// benchmark's violations or median rmse beyond ±1 % (`docs/measurements.md`, "The QP
-    /// tolerance"). Clarabel scales its stopping test differently, and needs 1e-6.
+    /// The tolerance in force: the one set, or the backend's default. Riccati's is a decade
+    /// below the SQP's default `primal_tolerance` (1e-5): each QP is solved as far as the
+    /// SQP's own tests can tell and no further, since a tighter one costs interior-point
+    /// iterations on every QP and changes no plan the SQP reports converged. Clarabel scales
+    /// its stopping test differently, and needs 1e-6 for the same accuracy.
     pub fn tolerance(&self) -> f64 {
         self.tolerance.unwrap_or(match self.backend {
-            QpBackendKind::Riccati => 1e-4,
+            QpBackendKind::Riccati => 1e-5,
             QpBackendKind::Clarabel => 1e-6,
         })
     }
