@@ -55,18 +55,15 @@ impl Rows {
         (1..=self.n).flat_map(move |k| ((k - 1) * m..k * m).map(move |idx| (idx, k)))
     }
 
-    /// `gᵀx` of soft slot `idx`, over the soft columns only.
+    /// `gᵀx` of soft slot `idx` (`g` is zero off the soft columns, so the whole-state product
+    /// is the soft columns' one, and vectorises where an indexed loop does not).
     pub(super) fn g_dot(&self, idx: usize, x: &State) -> f64 {
-        let g = &self.g[idx];
-        self.soft_columns.iter().map(|&c| g[c] * x[c]).sum()
+        self.g[idx].dot(x)
     }
 
-    /// `out += scale · g` of soft slot `idx`, over the soft columns only.
+    /// `out += scale · g` of soft slot `idx` (zero off the soft columns).
     pub(super) fn add_g(&self, idx: usize, scale: f64, out: &mut State) {
-        let g = &self.g[idx];
-        for &c in &self.soft_columns {
-            out[c] += scale * g[c];
-        }
+        out.axpy(scale, &self.g[idx], 1.0);
     }
 
     /// All rows.
@@ -110,20 +107,34 @@ impl Rows {
     ) {
         let (x, u, s) = w;
         let one = if affine { 1.0 } else { 0.0 };
-        for k in 0..self.n {
-            let prev = if k == 0 { qp.u_prev * one } else { u[k - 1] };
+        let (inputs, soft) = out.split_at_mut(INPUT_ROWS * self.n);
+        let (lo, hi, du) = (qp.u_lo * one, qp.u_hi * one, qp.du_max * one);
+        let mut prev = qp.u_prev * one;
+        for (rows, uk) in inputs.chunks_exact_mut(INPUT_ROWS).zip(u) {
+            let (boxes, rates) = rows.split_at_mut(2 * NU);
+            let (box_lo, box_hi) = boxes.split_at_mut(NU);
+            let (rate_lo, rate_hi) = rates.split_at_mut(NU);
             for i in 0..NU {
-                let d = u[k][i] - prev[i];
-                out[Self::input(k, BOX_LO, i)] = u[k][i] - one * qp.u_lo[i];
-                out[Self::input(k, BOX_HI, i)] = one * qp.u_hi[i] - u[k][i];
-                out[Self::input(k, RATE_LO, i)] = d + one * qp.du_max[i];
-                out[Self::input(k, RATE_HI, i)] = one * qp.du_max[i] - d;
+                let d = uk[i] - prev[i];
+                box_lo[i] = uk[i] - lo[i];
+                box_hi[i] = hi[i] - uk[i];
+                rate_lo[i] = d + du[i];
+                rate_hi[i] = du[i] - d;
             }
+            prev = *uk;
         }
-        for (idx, k) in self.slots() {
-            let r = self.soft(idx);
-            out[r] = self.g_dot(idx, &x[k]) + s[idx] - one * self.h[idx];
-            out[r + 1] = s[idx];
+        let m = self.m;
+        for (k, xk) in x.iter().enumerate().skip(1).take(self.n) {
+            let range = (k - 1) * m..k * m;
+            let pairs = soft[2 * range.start..2 * range.end].chunks_exact_mut(2);
+            for (((pair, g), h), sk) in pairs
+                .zip(&self.g[range.clone()])
+                .zip(&self.h[range.clone()])
+                .zip(&s[range])
+            {
+                pair[0] = g.dot(xk) + sk - one * h;
+                pair[1] = *sk;
+            }
         }
     }
 
@@ -135,20 +146,30 @@ impl Rows {
         gu: &mut [Input],
         gs: &mut [f64],
     ) {
-        for k in 0..self.n {
+        let (inputs, soft) = v.split_at(INPUT_ROWS * self.n);
+        for (k, rows) in inputs.chunks_exact(INPUT_ROWS).enumerate() {
+            let (boxes, rates) = rows.split_at(2 * NU);
+            let (box_lo, box_hi) = boxes.split_at(NU);
+            let (rate_lo, rate_hi) = rates.split_at(NU);
+            let mut back = Input::zeros();
             for i in 0..NU {
-                let lo = v[Self::input(k, RATE_LO, i)];
-                let hi = v[Self::input(k, RATE_HI, i)];
-                gu[k][i] += v[Self::input(k, BOX_LO, i)] - v[Self::input(k, BOX_HI, i)] + lo - hi;
-                if k > 0 {
-                    gu[k - 1][i] += hi - lo;
-                }
+                let (lo, hi) = (rate_lo[i], rate_hi[i]);
+                gu[k][i] += box_lo[i] - box_hi[i] + lo - hi;
+                back[i] = hi - lo;
+            }
+            if k > 0 {
+                gu[k - 1] += back;
             }
         }
-        for (idx, k) in self.slots() {
-            let r = self.soft(idx);
-            self.add_g(idx, v[r], &mut gx[k]);
-            gs[idx] += v[r] + v[r + 1];
+        let m = self.m;
+        for k in 1..=self.n {
+            let range = (k - 1) * m..k * m;
+            let pairs = soft[2 * range.start..2 * range.end].chunks_exact(2);
+            let gxk = &mut gx[k];
+            for ((pair, g), gsk) in pairs.zip(&self.g[range.clone()]).zip(&mut gs[range]) {
+                gxk.axpy(pair[0], g, 1.0);
+                *gsk += pair[0] + pair[1];
+            }
         }
     }
 }
