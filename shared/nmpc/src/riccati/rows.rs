@@ -21,6 +21,8 @@ pub(super) const RATE_LO: usize = 2;
 pub(super) const RATE_HI: usize = 3;
 /// Input rows per stage.
 pub(super) const INPUT_ROWS: usize = 4 * NU;
+// `eval` and `add_transpose` split a stage's rows into the four blocks in this order.
+const _: () = assert!(BOX_LO == 0 && BOX_HI == 1 && RATE_LO == 2 && RATE_HI == 3);
 
 /// Row indexing and the soft rows' data expanded to full state vectors.
 pub(super) struct Rows {
