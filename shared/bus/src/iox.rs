@@ -30,12 +30,24 @@ const MAX_SUBSCRIBERS: usize = 16;
 /// Subscribers of a vehicle's `plan`: every other vehicle's controller in a fleet, the
 /// logger, bridges and tools (a fleet of up to 64 vehicles on one host).
 const MAX_PLAN_SUBSCRIBERS: usize = 72;
-/// A plan subscriber's buffer: a controller reads the newest plan every tick.
-const PLAN_BUFFER: usize = 16;
 /// Nodes per topic.
 const MAX_NODES: usize = 32;
-/// Samples a subscriber can hold unread before the oldest is overwritten (counted as a gap).
+/// Samples a subscriber can hold unread before the oldest is overwritten (counted as a gap):
+/// a topic published once a control period holds 512 periods.
+///
+/// The slowest reader sets the depth: the logger drains every subscription in passes, and a
+/// lockstep run is not paced by it, so the depth is the lag (in control periods) a descheduled
+/// logger survives without a loss. A publisher's data segment is sized for every subscriber's
+/// full buffer but shared memory is touched only by samples in flight (iceoryx2 reuses the
+/// most recently freed sample first), so a deep buffer costs memory only while a reader lags.
 const BUFFER: usize = 512;
+/// A plan subscriber's buffer (one plan a period): 128 periods. The plan's data segment is
+/// sized for [`MAX_PLAN_SUBSCRIBERS`] readers, so 128 keeps sixteen vehicles' plans within a
+/// container's 256 MB of shared memory even were every buffer full.
+const PLAN_BUFFER: usize = 128;
+/// The true-state buffer: the plant publishes one each substep (ten a period at the default
+/// rates), so it holds as many periods as the plan's.
+const TRUE_STATE_BUFFER: usize = 2048;
 /// A late subscriber receives the last sample.
 const HISTORY: usize = 1;
 /// Shorter waits are not handed to the wait set (see `IoxSubscriber::recv_timeout`).
@@ -106,6 +118,7 @@ impl IoxContext {
         // read by every other vehicle.
         let (max_subscribers, buffer) = match topic {
             TopicName::Plan => (MAX_PLAN_SUBSCRIBERS, PLAN_BUFFER),
+            TopicName::TrueState => (MAX_SUBSCRIBERS, TRUE_STATE_BUFFER),
             _ => (MAX_SUBSCRIBERS, BUFFER),
         };
         // A crash during another process's creation of this service can leave it half made
