@@ -41,11 +41,9 @@ fn start(tag: &str, opts: StackOptions) -> (Stack, Observer) {
 
 /// No iceoryx2 node of the domain is left dead (the restarted service swept them).
 fn assert_no_dead_nodes(stack: &Stack) {
-    let cfg = hexa_bus::IceoryxSettings {
-        domain: stack.domain.clone(),
-    }
-    .iceoryx_config()
-    .expect("config");
+    let cfg = hexa_bus::IceoryxSettings::new(stack.domain.clone(), false)
+        .iceoryx_config()
+        .expect("config");
     let (alive, dead) = hexa_bus::list_nodes(&cfg).expect("list");
     assert_eq!(dead, 0, "dead nodes left in the domain ({alive} alive)");
 }

@@ -3,7 +3,9 @@
 //!
 //! * `a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim` — `hexa run --clock lockstep`
 //!   on a swap of 4 with the paper's noise flies the flight `hexa sim` flies in one process,
-//!   bit for bit: the same least separation, every vehicle's tracking and end point;
+//!   bit for bit: the same least separation, every vehicle's tracking and end point, with its
+//!   logger stopped for a second as the flight starts, and yet every plan, command and true
+//!   state logged (the run's lossless domain waits for it);
 //!   0 separation violations, every vehicle at its goal; `hexa export` and `hexa report` of
 //!   its log (a folder per vehicle; the fleet's figures with the same least separation).
 //! * `a_fleet_over_zenoh_hovers_while_its_router_is_down_and_resumes_after` — real time, every
@@ -45,7 +47,8 @@ fn a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim() {
     let dir = tmp_dir("fleet-lockstep");
     let file = swap(&dir, 4, 4.0);
     let json = dir.join("run.json");
-    let ok = Command::new(hexa_exe())
+    let log_path = dir.join("run/log.mcap");
+    let mut run = Command::new(hexa_exe())
         .args([
             "run",
             "--clock",
@@ -58,10 +61,36 @@ fn a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim() {
         .arg("--json")
         .arg(&json)
         .arg(&file)
-        .status()
-        .expect("hexa run")
-        .success();
-    assert!(ok, "hexa run of the fleet");
+        .spawn()
+        .expect("hexa run");
+    // The logger is stopped (SIGSTOP) for a second as the flight starts: the run outpaces it
+    // by far more than a subscription holds (a lockstep swap flies hundreds of periods a
+    // second), and its lossless domain makes the publishers wait for it instead of
+    // overwriting what it has not read. Every message is still logged (below).
+    let file_arg = file.display().to_string();
+    let log_arg = log_path.display().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let (logger, plant) = loop {
+        let logger = hexa_tests::stack::pid_with_args(&["logger", &log_arg]);
+        let plant = hexa_tests::stack::pid_with_args(&["plant-sim", &file_arg]);
+        if let (Some(l), Some(p)) = (logger, plant) {
+            break (l, p);
+        }
+        assert!(Instant::now() < deadline, "hexa run started no plant");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let signal = |sig: &str| {
+        let ok = Command::new("kill")
+            .args([sig, &logger.to_string()])
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "kill {sig} the logger");
+    };
+    signal("-STOP");
+    std::thread::sleep(Duration::from_secs(1));
+    signal("-CONT");
+    let ok = run.wait().expect("hexa run").success();
+    assert!(ok, "hexa run of the fleet (plant pid {plant})");
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
 
@@ -95,13 +124,29 @@ fn a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim() {
         assert_eq!(m["safety_violations"], 0);
     }
     // Every vehicle's every topic on its own channels; a plan announced for every state.
-    let logs = hexa_log::read_run_logs_by_vehicle(&dir.join("run/log.mcap")).expect("log");
+    let logs = hexa_log::read_run_logs_by_vehicle(&log_path).expect("log");
     let ticks = scenario.ticks();
     for v in &sim.vehicles {
         let log = &logs[&v.id];
         assert!(log.complete && log.unreadable == 0, "{}", v.id);
         assert_eq!(log.plan.len(), ticks, "{}'s plans", v.id);
         assert_eq!(log.command.len(), ticks, "{}'s commands", v.id);
+        let substeps = log.true_state.len();
+        assert!(
+            log.true_state
+                .iter()
+                .enumerate()
+                .all(|(i, s)| s.seq == i as u64),
+            "{}'s {substeps} true states, in order and none missing",
+            v.id
+        );
+        let last_substep = log.true_state.last().map_or(0.0, |s| s.stamp_s);
+        let last_command = log.command.last().map_or(f64::INFINITY, |c| c.stamp_s);
+        assert!(
+            last_substep > last_command,
+            "{}: the true states reach past the last command ({last_substep} s)",
+            v.id
+        );
     }
     // `hexa export` writes every vehicle's rows in a folder of its own.
     let csv = dir.join("csv");
@@ -376,7 +421,7 @@ fn a_killed_controller_hovers_its_vehicle_and_the_others_pass_it() {
     let bus = Bus::open(
         &BusConfig {
             transport: TransportKind::Iceoryx2,
-            iceoryx2: IceoryxSettings { domain },
+            iceoryx2: IceoryxSettings::new(domain, false),
             ..BusConfig::default()
         },
         "impostor",

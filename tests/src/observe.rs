@@ -100,9 +100,7 @@ pub struct Observer {
 pub fn iceoryx(domain: &str) -> BusConfig {
     BusConfig {
         transport: TransportKind::Iceoryx2,
-        iceoryx2: IceoryxSettings {
-            domain: domain.to_string(),
-        },
+        iceoryx2: IceoryxSettings::new(domain, false),
         ..BusConfig::default()
     }
 }

@@ -196,6 +196,20 @@ impl Stack {
     }
 }
 
+/// The first process whose command line holds every one of `words` (as whole arguments),
+/// from `/proc`: a service `hexa run` started, found by its subcommand and a path of the test's.
+pub fn pid_with_args(words: &[&str]) -> Option<u32> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+        let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+        let argv: Vec<&[u8]> = cmdline.split(|&b| b == 0).collect();
+        words
+            .iter()
+            .all(|w| argv.contains(&w.as_bytes()))
+            .then_some(pid)
+    })
+}
+
 /// Resident memory of a process \[kB\], from `/proc/PID/status`.
 pub fn rss_kb(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;

@@ -338,10 +338,8 @@ fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn nodes(a: &NodesArgs) -> anyhow::Result<ExitCode> {
-    let cfg = hexa_bus::IceoryxSettings {
-        domain: a.domain.clone(),
-    }
-    .iceoryx_config()?;
+    // Listing and sweeping nodes does not open topics: a lossless domain's are listed alike.
+    let cfg = hexa_bus::IceoryxSettings::new(a.domain.clone(), false).iceoryx_config()?;
     let (alive, dead) = hexa_bus::list_nodes(&cfg)?;
     let swept = hexa_bus::sweep_dead_nodes(&cfg)?;
     println!(

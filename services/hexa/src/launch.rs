@@ -39,6 +39,17 @@ pub fn local_address(ready: &str) -> Option<String> {
 }
 
 impl StackSpec {
+    /// A lockstep stack's domain is lossless: a lagging logger slows the run down instead of
+    /// losing messages (the run's log then holds every message of the flight).
+    pub fn lossless(&self) -> bool {
+        self.clock == Clock::Lockstep
+    }
+
+    /// The stack's iceoryx2 settings, as every one of its processes opens them.
+    pub fn iceoryx(&self) -> hexa_bus::IceoryxSettings {
+        hexa_bus::IceoryxSettings::new(self.domain.clone(), self.lossless())
+    }
+
     /// The command line of `service`: `hexa <service> <flags>`' arguments, subcommand first.
     pub fn argv(&self, service: ServiceName) -> Vec<String> {
         let mut v = vec![service.as_str().to_string()];
@@ -87,6 +98,9 @@ impl StackSpec {
             ]),
         }
         v.extend(["--domain".into(), self.domain.clone()]);
+        if self.lossless() {
+            v.push("--lossless".into());
+        }
         if let Some(extra) = self.extra.get(&service) {
             v.extend(extra.iter().cloned());
         }
@@ -129,6 +143,8 @@ mod tests {
                 .unwrap_or_else(|e| panic!("{name}: {argv:?}: {e}"));
             let parsed = format!("{:?}", cli.command);
             assert!(parsed.contains("d1"), "{name}: {parsed}");
+            // A lockstep stack's every process opens its domain lossless.
+            assert!(parsed.contains("lossless: true"), "{name}: {parsed}");
         }
         let og = s.argv(ServiceName::ObstacleGen);
         assert_eq!(&og[og.len() - 2..], ["--random", "3"]);

@@ -123,14 +123,12 @@ impl Service {
     }
 }
 
-/// The launcher's own node on the stack's iceoryx2 `domain` (it watches the progress).
-pub(crate) fn launcher_bus(domain: &str) -> anyhow::Result<Bus> {
+/// The launcher's own node on the stack's iceoryx2 domain (it watches the progress).
+pub(crate) fn launcher_bus(iceoryx2: IceoryxSettings) -> anyhow::Result<Bus> {
     Ok(Bus::open(
         &BusConfig {
             transport: TransportKind::Iceoryx2,
-            iceoryx2: IceoryxSettings {
-                domain: domain.to_owned(),
-            },
+            iceoryx2,
             ..BusConfig::default()
         },
         "launcher",
@@ -169,12 +167,11 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     };
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let log = out.join("log.mcap");
-    let domain = format!("run{}", std::process::id());
     let spec = StackSpec {
         scenario: a.scenario.clone(),
         clock: a.clock,
         speed: a.speed,
-        domain: domain.clone(),
+        domain: format!("run{}", std::process::id()),
         log: log.clone(),
         record_scenario: true,
         extra: BTreeMap::from([(
@@ -248,7 +245,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         }
     }
     // Watch the telemetry for progress.
-    let bus = launcher_bus(&domain)?;
+    let bus = launcher_bus(spec.iceoryx())?;
     let mut tel = bus.subscriber(topics::TELEMETRY)?;
     let mut health = bus.subscriber(topics::HEALTH)?;
     let mut progress = Progress::default();

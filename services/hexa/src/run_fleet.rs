@@ -64,7 +64,7 @@ pub fn run(
             .with_context(|| format!("starting {}", s.label()))?;
     }
     // Progress from the first vehicle's telemetry.
-    let bus = crate::run_cmd::launcher_bus(&spec.domain)?;
+    let bus = crate::run_cmd::launcher_bus(spec.iceoryx())?;
     let first = VehicleId::new(&ids[0])?;
     let mut tel = bus.subscriber_of(&first, topics::TELEMETRY)?;
     let mut progress = Progress::default();

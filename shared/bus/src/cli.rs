@@ -16,6 +16,11 @@ pub struct TransportArgs {
     /// iceoryx2 domain: processes see each other only within one.
     #[arg(long)]
     pub domain: Option<String>,
+    /// iceoryx2: lossless delivery (a lockstep run's domain): a publisher waits for a
+    /// subscriber whose buffer is full instead of overwriting its oldest sample. Every
+    /// process of the domain must pass it.
+    #[arg(long)]
+    pub lossless: bool,
     /// Zenoh json5 configuration file (the flags below override it).
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
@@ -49,6 +54,7 @@ impl TransportArgs {
             crate::topics::check_name(d)?;
             base.iceoryx2.domain = d.clone();
         }
+        base.iceoryx2.lossless |= self.lossless;
         let z = &mut base.zenoh;
         if let Some(f) = &self.zenoh_config {
             z.config_file = Some(f.clone());

@@ -37,12 +37,29 @@ pub enum TransportKind {
 pub struct IceoryxSettings {
     /// Domain: processes see each other only within one (it sets iceoryx2's prefix and root path).
     pub domain: String,
+    /// Lossless delivery, for a lockstep run's domain: a publisher facing a subscriber whose
+    /// buffer is full waits for it to read (up to [`LOSSLESS_WAIT`](crate::LOSSLESS_WAIT))
+    /// instead of overwriting its oldest sample, so a lagging reader (the logger) slows the
+    /// run down instead of losing messages. Every process of a domain must agree: one of the
+    /// other kind is refused the topic, with an error that says so.
+    pub lossless: bool,
 }
 
 impl Default for IceoryxSettings {
     fn default() -> Self {
         Self {
             domain: "hexa".into(),
+            lossless: false,
+        }
+    }
+}
+
+impl IceoryxSettings {
+    /// The settings of `domain`, lossless or not.
+    pub fn new(domain: impl Into<String>, lossless: bool) -> Self {
+        Self {
+            domain: domain.into(),
+            lossless,
         }
     }
 }
@@ -153,6 +170,8 @@ impl IceoryxSettings {
         cfg.global.node.cleanup_dead_nodes_on_creation = true;
         cfg.global.node.cleanup_dead_nodes_on_destruction = true;
         cfg.global.service.cleanup_dead_nodes_on_open = true;
+        // The domain's delivery: the topics are opened with this overflow behaviour.
+        cfg.defaults.publish_subscribe.enable_safe_overflow = !self.lossless;
         Ok(cfg)
     }
 }

@@ -15,7 +15,11 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use iceoryx2::waitset::WaitSetRunResult;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -50,6 +54,10 @@ const PLAN_BUFFER: usize = 128;
 const TRUE_STATE_BUFFER: usize = 2048;
 /// A late subscriber receives the last sample.
 const HISTORY: usize = 1;
+/// In a lossless domain, how long a publisher waits for a subscriber whose buffer is full.
+/// One that stays full this long (a dead or stopped reader) is given up: the publisher no
+/// longer waits for it, and its samples overflow as in any other domain, so the run goes on.
+pub const LOSSLESS_WAIT: Duration = Duration::from_secs(2);
 /// Shorter waits are not handed to the wait set (see `IoxSubscriber::recv_timeout`).
 const MIN_WAIT: Duration = Duration::from_micros(5);
 
@@ -103,6 +111,15 @@ impl IoxContext {
         })
     }
 
+    /// False in a lossless domain (its topics do not overwrite a full subscriber's oldest sample).
+    fn safe_overflow(&self) -> bool {
+        self.node
+            .config()
+            .defaults
+            .publish_subscribe
+            .enable_safe_overflow
+    }
+
     fn service_name(&self, vehicle: &VehicleId, topic: TopicName) -> Result<ServiceName, BusError> {
         ServiceName::new(&topic.key(vehicle)).map_err(|e| BusError::iox("service name", e))
     }
@@ -134,10 +151,27 @@ impl IoxContext {
                 .max_nodes(MAX_NODES.max(max_subscribers + MAX_PUBLISHERS))
                 .subscriber_max_buffer_size(buffer)
                 .history_size(HISTORY)
-                .enable_safe_overflow(true)
+                .enable_safe_overflow(self.safe_overflow())
                 .open_or_create()
             {
                 Ok(f) => return Ok(f),
+                Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::IncompatibleOverflowBehavior,
+                )) => {
+                    return Err(BusError::iox(
+                        "opening the topic",
+                        format!(
+                            "{name} is {} in this domain, and this process is not: every \
+                             process of a domain passes --lossless (hexa run does in lockstep), \
+                             or none does",
+                            if self.safe_overflow() {
+                                "lossless"
+                            } else {
+                                "overflowing"
+                            }
+                        ),
+                    ));
+                }
                 Err(e) => {
                     last = Some(e);
                     let _ = sweep_dead_nodes(self.node.config());
@@ -173,10 +207,17 @@ impl IoxContext {
         vehicle: &VehicleId,
         topic: TopicName,
     ) -> Result<IoxPublisher<T>, BusError> {
-        let publisher = self
-            .pubsub::<T>(vehicle, topic)?
-            .publisher_builder()
-            .max_loaned_samples(4)
+        let service = self.pubsub::<T>(vehicle, topic)?;
+        let builder = service.publisher_builder().max_loaned_samples(4);
+        let builder = if self.safe_overflow() {
+            builder
+        } else {
+            let given_up = GivenUp::default();
+            builder
+                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(move |info: &BackpressureInfo| given_up.action(info))
+        };
+        let publisher = builder
             .create()
             .map_err(|e| BusError::iox("creating a publisher", e))?;
         let notifier = self
@@ -217,6 +258,35 @@ impl IoxContext {
             waitset,
             _node: self.node.clone(),
         })
+    }
+}
+
+/// A lossless publisher's patience: it waits for a full subscriber up to [`LOSSLESS_WAIT`],
+/// then gives that subscriber up for good (it no longer waits for it; what it does not read
+/// is discarded for it alone, and the publisher warns once).
+#[derive(Default)]
+struct GivenUp {
+    subscribers: std::sync::Mutex<Vec<u128>>,
+}
+
+impl GivenUp {
+    fn action(&self, info: &BackpressureInfo) -> BackpressureAction {
+        let Ok(mut given_up) = self.subscribers.lock() else {
+            return BackpressureAction::DiscardData;
+        };
+        if given_up.contains(&info.receiver_port_id) {
+            return BackpressureAction::DiscardData;
+        }
+        if info.elapsed_time < LOSSLESS_WAIT {
+            return BackpressureAction::Retry;
+        }
+        given_up.push(info.receiver_port_id);
+        eprintln!(
+            "hexa-bus: a subscriber stayed full for {:.1} s: no longer waiting for it (its \
+             samples are dropped from now on)",
+            info.elapsed_time.as_secs_f64()
+        );
+        BackpressureAction::DiscardData
     }
 }
 
