@@ -10,6 +10,7 @@ fn default_service_config_parses() {
     let cfg: ServiceConfig = toml::from_str(&text).expect("parses");
     assert_eq!(cfg.bus.vehicle.as_str(), "hexa1");
     assert_eq!(cfg.bus.zenoh.lease_ms, Some(3000));
+    assert!(!cfg.bus.iceoryx2.lossless, "real time overflows");
 }
 
 #[test]
