@@ -1,8 +1,9 @@
 //! The iceoryx2 backend: zero-copy publish/subscribe in shared memory, with an event service
 //! beside each topic so subscribers block until data arrives instead of polling.
 //!
-//! Every hexa process opens a topic with the same quality of service (below), so whichever
-//! starts first creates it and the others open it. Dead nodes' leftovers are swept when a node
+//! Every hexa process opens a topic with the same quality of service (below; a lossless
+//! domain's topics do not overflow), so whichever starts first creates it and the others open
+//! it. Dead nodes' leftovers are swept when a node
 //! is created and when a service is opened, so a service killed with SIGKILL restarts at once.
 
 use crate::VehicleId;
@@ -56,7 +57,8 @@ const TRUE_STATE_BUFFER: usize = 2048;
 const HISTORY: usize = 1;
 /// In a lossless domain, how long a publisher waits for a subscriber whose buffer is full.
 /// One that stays full this long (a dead or stopped reader) is given up: the publisher no
-/// longer waits for it, and its samples overflow as in any other domain, so the run goes on.
+/// longer waits for it, and while it is full the new samples are dropped for it alone, so the
+/// run goes on.
 pub const LOSSLESS_WAIT: Duration = Duration::from_secs(2);
 /// Shorter waits are not handed to the wait set (see `IoxSubscriber::recv_timeout`).
 const MIN_WAIT: Duration = Duration::from_micros(5);
