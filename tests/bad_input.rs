@@ -637,3 +637,24 @@ fn bridge_counters_survive_its_sigkill_in_the_log_and_the_report() {
     );
     assert!(text.contains(&plant_row), "and the plant's: {text}");
 }
+
+/// A process opening a lossless (lockstep) domain's topic without `--lossless` is refused with
+/// an error that names the flag, instead of joining with the other delivery.
+#[test]
+fn a_process_without_lossless_is_refused_a_lossless_domains_topic_by_name() {
+    let domain = unique("lossmix");
+    let mut lossless = iceoryx(&domain);
+    lossless.iceoryx2.lossless = true;
+    let first = Bus::open(&lossless, &unique("lossfirst")).expect("lossless node");
+    let _publisher = first.publisher(topics::STATE).expect("lossless topic");
+    let other = Bus::open(&iceoryx(&domain), &unique("losssecond")).expect("node");
+    let err = other
+        .subscriber(topics::STATE)
+        .err()
+        .expect("an overflowing process is refused the topic");
+    let text = err.to_string();
+    assert!(
+        text.contains("lossless in this domain") && text.contains("--lossless"),
+        "{text}"
+    );
+}
