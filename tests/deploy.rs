@@ -17,14 +17,16 @@
 //!   certificate of the wrong identity, then the ground network cut for 5 s, then the processes
 //!   of the ground logger, the controller, the router and both bridges killed in turn
 //!   (restarted by Docker; the vehicle hovers and resumes each time).
-//! * `fleet_compose_flies_the_swap_through_a_router_crash_and_no_vehicle_speaks_for_another` —
-//!   `deploy/compose.fleet.yaml`: four vehicles (each its shared-memory holder, bridge,
-//!   controller, logger and plant, on a network of its own) and the ground (obstacle-gen,
-//!   logger) fly the antipodal swap of 4 through the TLS router with an ACL per vehicle; the
-//!   router's process is killed mid-swap and restarted by Docker: every vehicle stops while it
-//!   hears no other and flies on after; 0 separation and 0 obstacle violations (from the
-//!   vehicles' own logs, complete through the outage), every vehicle at its goal; states for
-//!   uav0 published with uav1's certificate never reach the ground's log.
+//! * `fleet_compose_flies_the_swap_through_a_router_and_a_controller_crash_and_no_vehicle_speaks_for_another`
+//!   — `deploy/compose.fleet.yaml`: four vehicle containers (each `hexa vehicle`: bridge,
+//!   controller, logger and plant as supervised processes, on a network of its own) and the
+//!   ground (obstacle-gen, logger) fly the antipodal swap of 4 through the TLS router with an
+//!   ACL per vehicle; the router's process is killed mid-swap and restarted by Docker: every
+//!   vehicle stops while it hears no other and flies on after; then uav2's controller process
+//!   is killed and its container's supervisor starts it again (it joins the flight where the
+//!   vehicle stopped); 0 separation and 0 obstacle violations (from the vehicles' own logs,
+//!   complete through the outage), every vehicle at its goal; states for uav0 published with
+//!   uav1's certificate never reach the ground's log.
 //!
 //! Each flight is the whole `paper-sim` scenario (100 s) in real time; its log must show zero
 //! safety violations and a tracking RMSE within 15 % of the lockstep figure of the same
@@ -762,7 +764,8 @@ fn print_last_seconds(log: &hexa_log::Log) {
 }
 
 #[test]
-fn fleet_compose_flies_the_swap_through_a_router_crash_and_no_vehicle_speaks_for_another() {
+fn fleet_compose_flies_the_swap_through_a_router_and_a_controller_crash_and_no_vehicle_speaks_for_another()
+ {
     if !docker_ready() {
         return;
     }
@@ -789,33 +792,74 @@ fn fleet_compose_flies_the_swap_through_a_router_crash_and_no_vehicle_speaks_for
     // again.
     let router_killed = d.crash("router");
     let router_back = d.wait_restarted("router", 1, Duration::from_secs(60));
+    // Once the fleet flies again, uav2's controller crashes inside its container: the
+    // vehicle's supervisor (`hexa vehicle`) starts it again, the new process joins the flight
+    // where the vehicle stopped, and the others pass uav2 by its stale plan meanwhile.
+    std::thread::sleep(Duration::from_secs(4));
+    let scenario_path = "/etc/hexa/scenarios/swap-4.toml";
+    let controller = hexa_tests::stack::pid_with_args(&["controller", "uav2", scenario_path])
+        .expect("uav2's controller process (seen from the host)");
+    let controller_killed = now_ns();
+    let _ = Command::new("kill")
+        .args(["-KILL", &controller.to_string()])
+        .status();
     for v in ids {
-        let plant = d.wait_exit(&format!("{v}-plant"), Duration::from_secs(300));
-        assert_eq!(plant, 0, "{v}'s plant exit code");
+        let exit = d.wait_exit(v, Duration::from_secs(300));
+        assert_eq!(exit, 0, "{v}'s container exit code");
     }
-    d.down_after_crashes(3 + 5 * ids.len(), &["router"]);
+    d.down_after_crashes(3 + ids.len(), &["router"]);
     let printed = std::fs::read_to_string(d.dir.join("compose.log")).expect("the compose log");
+    // A line of `v`'s container: compose prefixes `uav0_1 |` (v1) or `…-uav0-1 |` (v2).
+    let is_of = |l: &str, v: &str| {
+        let head = l.split('|').next().unwrap_or("").trim();
+        head.starts_with(&format!("{v}_"))
+            || head.contains(&format!("_{v}_"))
+            || head.contains(&format!("-{v}-"))
+            || head.starts_with(&format!("{v}-"))
+    };
+    let of = |v: &str, text: &str| {
+        printed
+            .lines()
+            .filter(|l| is_of(l, v) && l.contains(text))
+            .count()
+    };
+    for line in printed
+        .lines()
+        .filter(|l| is_of(l, "uav2") && (l.contains("hexa vehicle:") || l.contains("reference:")))
+    {
+        eprintln!("figure fleet compose uav2: {}", line.trim());
+    }
+    assert_eq!(
+        of("uav2", "hexa vehicle: controller exited"),
+        1,
+        "uav2's supervisor saw its controller die once"
+    );
     for v in ids {
-        let of = |service: &str, text: &str| {
-            printed
-                .lines()
-                .filter(|l| l.contains(&format!("{v}-{service}_")) && l.contains(text))
-                .count()
-        };
+        assert_eq!(
+            of(v, "did not stop cleanly"),
+            0,
+            "{v}'s services stopped cleanly at the end of the flight"
+        );
+        assert_eq!(of(v, "ready: vehicle"), 1, "{v} flew once");
+    }
+    assert!(
+        of("uav2", "reference: joined the flight") >= 1,
+        "uav2's restarted controller joined the flight where the vehicle was"
+    );
+    for v in ids {
         let (cut, heard) = (
-            of("controller", "no plan from any other vehicle"),
-            of("controller", "planning resumes"),
+            of(v, "no plan from any other vehicle"),
+            of(v, "planning resumes"),
         );
         let (hovered, again) = (
-            of("plant", "failsafe: hover from"),
-            of("plant", "failsafe: commands again"),
+            of(v, "failsafe: hover from"),
+            of(v, "failsafe: commands again"),
         );
         eprintln!(
             "figure fleet compose router crash, {v}: controller cut off {cut}×, heard the others again {heard}×; plant failsafe {hovered}×, commands again {again}×"
         );
         for line in printed.lines().filter(|l| {
-            l.contains(&format!("{v}-controller_"))
-                && (l.contains("planning resumes") || l.contains("no plan from any other"))
+            is_of(l, v) && (l.contains("planning resumes") || l.contains("no plan from any other"))
         }) {
             eprintln!("figure fleet compose {v}: {}", line.trim());
         }
@@ -860,9 +904,10 @@ fn fleet_compose_flies_the_swap_through_a_router_crash_and_no_vehicle_speaks_for
             .map_or(f64::NAN, |s| s.stamp_s)
     };
     eprintln!(
-        "figure fleet compose router crash: killed at t = {:.2} s (uav0's clock), running again {:.2} s later",
+        "figure fleet compose router crash: killed at t = {:.2} s (uav0's clock), running again {:.2} s later; uav2's controller killed at t = {:.2} s",
         sim_at(router_killed),
-        (router_back - router_killed) as f64 * 1e-9
+        (router_back - router_killed) as f64 * 1e-9,
+        sim_at(controller_killed)
     );
     eprintln!(
         "figure fleet compose: least separation {:.3} m (must keep {:.3} m), farthest from its goal {:.3} m",

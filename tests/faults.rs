@@ -141,6 +141,7 @@ fn controller_sigkill_plant_hovers_then_restarted_controller_tracks() {
     let (mut stack, obs) = start("ckill", StackOptions::default());
     let period = scenario().spec.run.period_s;
     obs.wait_sim(8.0, GUARD);
+    let tracking_before = obs.with(|s| max_tracking_error(s, 4.0, 8.0, 0.0));
     let killed_s = obs.with(Seen::now_s);
     stack.kill(ServiceName::Controller);
     // After the kill returned: whatever is published later comes from the restarted process.
@@ -154,23 +155,46 @@ fn controller_sigkill_plant_hovers_then_restarted_controller_tracks() {
     let ready_ns = wall_ns();
     let ready_s = obs.with(Seen::now_s);
     assert_no_dead_nodes(&stack);
+    // The new process joins the flight: its reference starts where the vehicle stopped.
+    let joined = stack.wait_line(ServiceName::Controller, "reference: joined", GUARD);
+    let lag_s: f64 = joined
+        .split(", ")
+        .nth(1)
+        .and_then(|p| p.split(' ').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("the lag in {joined:?}"));
     let (first, ok_s) = resumed_after(&obs, killed_ns);
     obs.wait_sim(first.stamp_s + 3.0, GUARD);
     let failed = stack.stop_all();
     let seen = obs.finish();
     let min = assert_safe(&seen, "controller SIGKILL");
+    let tracking_resumed = max_tracking_error(&seen, first.stamp_s, first.stamp_s + 3.0, lag_s);
+    let tracking_clock = max_tracking_error(&seen, first.stamp_s, first.stamp_s + 3.0, 0.0);
     let hover_speed = speed_at(&seen, failsafe_s + 1.0);
     eprintln!(
         "FIGURE controller-sigkill: killed at t={killed_s:.2}, last command t={last_cmd_s:.2}, \
          failsafe t={failsafe_s:.2} (detect {detect:.3} s after the last command, bar {:.2}); \
          speed {:.3} m/s at failsafe, {hover_speed:.3} m/s 1 s later; restart spawned t={spawn_s:.2} \
          ready t={ready_s:.2}; first tracking command t={:.2} ({:.3} s after ready), plant Ok \
-         t={ok_s:.2}; resume step {:.2}x rate limit; min clearance {min:.3} m",
+         t={ok_s:.2}; resume step {:.2}x rate limit; min clearance {min:.3} m; reference \
+         {lag_s:.3} s behind the clock; tracking before {tracking_before:.3} m, in the 3 s after \
+         {tracking_resumed:.3} m (the clock's reference: {tracking_clock:.3} m)",
         COMMAND_TIMEOUT_S + period,
         speed_at(&seen, failsafe_s),
         first.stamp_s,
         first.stamp_s - ready_s,
         resume_step_ratio(&first),
+    );
+    // The vehicle stopped within the watchdog's braking of where the commands ended, and
+    // hovered there until the restart: the reference lags by about that hover.
+    let held_s = first.stamp_s - last_cmd_s;
+    assert!(
+        lag_s >= 0.5 * held_s && lag_s <= held_s + 1.0,
+        "the reference resumed {lag_s:.3} s behind the clock after {held_s:.3} s without commands"
+    );
+    assert!(
+        tracking_resumed <= tracking_before.max(0.1) + 0.25 && tracking_resumed < tracking_clock,
+        "the restarted controller tracks the resumed reference: {tracking_resumed:.3} m (before the kill {tracking_before:.3} m, from the clock's reference {tracking_clock:.3} m)"
     );
     let _ = ready_ns;
     assert!(
@@ -735,14 +759,14 @@ fn hexa_run_supervisor_restarts_a_killed_controller_and_logger() {
 }
 
 /// Largest distance between the vehicle and its reference over true states stamped in
-/// `[from_s, to_s]`.
-fn max_tracking_error(seen: &Seen, from_s: f64, to_s: f64) -> f64 {
+/// `[from_s, to_s]`, the reference's clock `lag_s` behind the flight's.
+fn max_tracking_error(seen: &Seen, from_s: f64, to_s: f64, lag_s: f64) -> f64 {
     let reference = &scenario().spec.reference;
     seen.true_state
         .iter()
         .filter(|s| s.stamp_s >= from_s && s.stamp_s <= to_s)
         .map(|s| {
-            let r = reference.pose_at(s.stamp_s);
+            let r = reference.pose_at(s.stamp_s - lag_s);
             ((s.x[0] - r[0]).powi(2) + (s.x[1] - r[1]).powi(2) + (s.x[2] - r[2]).powi(2)).sqrt()
         })
         .fold(0.0, f64::max)
@@ -753,7 +777,7 @@ fn a_second_commander_is_refused_reported_within_a_period_and_never_takes_over()
     let (mut stack, obs) = start("twocmd", StackOptions::default());
     let period = scenario().spec.run.period_s;
     obs.wait_sim(6.0, GUARD);
-    let before = obs.with(|s| max_tracking_error(s, 4.0, 6.0));
+    let before = obs.with(|s| max_tracking_error(s, 4.0, 6.0, 0.0));
     // An authorised second commander floods valid commands (backwards at 0.9 m/s, inside
     // the envelope) at 2 kHz for 2 s of wall time over the same shared memory.
     const FLOOD: u64 = 4000;
@@ -803,7 +827,7 @@ fn a_second_commander_is_refused_reported_within_a_period_and_never_takes_over()
     let degraded = seen
         .health_of(ServiceKind::PlantSim)
         .any(|h| h.wall_ns > flood_ns && h.state().is_ok_and(|s| s == HealthState::Degraded));
-    let during = max_tracking_error(&seen, first_flood_s, flood_end_s + 3.0);
+    let during = max_tracking_error(&seen, first_flood_s, flood_end_s + 3.0, 0.0);
     let min = assert_safe(&seen, "second commander");
     eprintln!(
         "FIGURE second-commander: {FLOOD} flood commands; plant counted foreign {}, gaps {} \

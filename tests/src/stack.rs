@@ -109,6 +109,14 @@ impl Stack {
         line
     }
 
+    /// Waits for a line of `name`'s stdout starting with `prefix` (lines before it are read
+    /// and passed over).
+    pub fn wait_line(&mut self, name: ServiceName, prefix: &str, timeout: Duration) -> String {
+        let p = self.procs.get_mut(&name).expect("running");
+        p.wait_line(prefix, timeout)
+            .unwrap_or_else(|e| panic!("{name}: a line starting {prefix:?}: {e:#}"))
+    }
+
     /// SIGKILL: no chance to clean up.
     pub fn kill(&mut self, name: ServiceName) {
         let p = self.procs.remove(&name).expect("running");

@@ -14,6 +14,10 @@
 //!   (`--plant-command-timeout-s`), or when the state's time goes back (a restarted plant), the
 //!   plant has been hovering: the next plan starts from a zero last command (the rate limit
 //!   holds against what the plant really applied, not the command from before the gap).
+//! * Started into a flight (its first state stamped later than the plant's watchdog timeout:
+//!   a restarted controller, or one that came up late), its reference starts at the pose
+//!   nearest the vehicle, searched from the start to now (the latest of equals), instead of
+//!   chasing the reference's clock; it says so on stdout (`reference: joined the flight …`).
 //! * In a fleet (a scenario with `[[vehicles]]`, this one chosen by `--vehicle`), it plans
 //!   among the other vehicles' plans ([`fleet_link`]) and announces its own after every tick
 //!   it answers (where it is, when the tick failed).
@@ -134,6 +138,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let (mut seq, mut tel_seq, mut plan_seq) = (0u64, 0u64, 0u64);
     let mut health = HealthState::Starting;
     let mut was_cut_off = false;
+    let mut first_state = true;
     let source = hexa_msgs::new_source_id();
     let among = match &fleet {
         Some(f) => format!(
@@ -249,6 +254,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             }
         };
         let measured = State::from(state.x);
+        if std::mem::take(&mut first_state) && t > args.plant_command_timeout_s {
+            // Started (or restarted) into a flight: the plant's watchdog has been holding the
+            // vehicle without this process, so the reference starts at the pose nearest where
+            // the vehicle is, not where the clock has run on to (the rule of a cut-off's end).
+            let here = [measured[0], measured[1], measured[2]];
+            let added = controller.resume_reference(0.0, t, here);
+            println!(
+                "reference: joined the flight at t = {t:.3} s, {added:.3} s behind the clock (the pose nearest the vehicle)"
+            );
+        }
         if last_command_s.is_some_and(|tc| t - tc > args.plant_command_timeout_s + 1e-9 || t < tc) {
             // The plant's watchdog has been hovering (zero command) since the gap.
             last_command = Input::zeros();

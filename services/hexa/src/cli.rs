@@ -57,6 +57,9 @@ pub enum Command {
     Viewer(hexa_viewer::Args),
     /// Forward topics between this host's iceoryx2 domain and Zenoh (the hexa-bridge service).
     Bridge(hexa_bridge::Args),
+    /// One fleet vehicle's onboard services (bridge, controller, logger, plant) as one
+    /// supervised process tree: what a vehicle's container runs.
+    Vehicle(crate::vehicle_cmd::VehicleArgs),
     /// Link hexa to a PX4 or ArduPilot autopilot over MAVLink 2 (also the `vehicle-link`
     /// binary).
     VehicleLink(hexa_vehicle_link::Args),
@@ -129,6 +132,7 @@ pub fn main() -> ExitCode {
         Command::Log(cmd) => crate::log_cmd::run(&cmd),
         Command::Bus(cmd) => crate::bus_cmd::run(&cmd),
         Command::Bridge(args) => hexa_bridge::run(&args),
+        Command::Vehicle(args) => crate::vehicle_cmd::run(&args),
         Command::PlantSim(args) => hexa_plant_sim::run(&args).map(|()| ExitCode::SUCCESS),
         Command::ObstacleGen(args) => hexa_obstacle_gen::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Controller(args) => hexa_controller::run(&args).map(|()| ExitCode::SUCCESS),

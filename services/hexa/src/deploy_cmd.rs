@@ -3,7 +3,7 @@
 //!
 //! Zenoh's ACL has no per-identity key template, so a rule that lets a vehicle publish only its
 //! own keys names the vehicle; written by hand for N vehicles that is N copies of two rules,
-//! N subjects, N policies and four compose services each — easy to get wrong in a way that
+//! N subjects, N policies and a compose service each — easy to get wrong in a way that
 //! opens a key to the wrong certificate. This writes both from the list of ids. The committed
 //! `deploy/compose.fleet.yaml` and `deploy/zenoh/router-fleet.json5` are its output for
 //! `uav0 … uav3` (a test checks they are, byte for byte).
@@ -167,13 +167,14 @@ pub fn compose_file(
 #   {list},
 # each on a network of its own, joined to the others and to the ground only through our Zenoh
 # router (QUIC, mutual TLS, an ACL by certificate identity: deploy/zenoh/{router} lets
-# each vehicle publish only its own keys). A vehicle is a host: its services (plant,
-# controller onboard, bridge, a logger of its own) share its memory (iceoryx2, the `<id>-shm`
-# holder); its bridge sends its states, plans, telemetry and health out and brings the
-# obstacles and the other vehicles' plans in. The ground runs one obstacle-gen and one logger
-# for the fleet, as Zenoh clients of the router. The vehicle's own log (`<id>.mcap`) is
-# complete when the link is not: what the ground's (`fleet.mcap`) misses while the router is
-# down.
+# each vehicle publish only its own keys). A vehicle is a container, as it would be a
+# computer: `hexa vehicle` runs its bridge, its controller (onboard), a logger of its own and
+# its plant as processes over the container's shared memory (iceoryx2), and starts again any
+# of them that fails (the plant excepted: its end is the flight's). Its bridge sends its
+# states, plans, telemetry and health out and brings the obstacles and the other vehicles'
+# plans in. The ground runs one obstacle-gen and one logger for the fleet, as Zenoh clients of
+# the router. The vehicle's own log (`<id>.mcap`) is complete when the link is not: what the
+# ground's (`fleet.mcap`) misses while the router is down.
 #
 # Written by `{command}`: edit that, not this file.
 #
@@ -182,8 +183,8 @@ pub fn compose_file(
 #     docker-compose -f {compose} up
 #   hexa export runs/fleet/fleet.mcap --csv runs/fleet/csv     # one folder per vehicle
 #
-# Each plant flies the scenario in real time and exits when it ends; `docker-compose down`
-# stops the rest.
+# Each vehicle flies the scenario in real time, and its container exits when its plant's
+# flight ends; `docker-compose down` stops the rest.
 
 x-service: &service
   image: ${{HEXA_IMAGE:-hexa:local}}
@@ -237,55 +238,23 @@ services:
         s.push_str(&section(v));
         let _ = write!(
             s,
-            r#"  {v}-shm:
+            r#"  {v}:
     <<: *service
-    command: ["bus", "hold"]
-    volumes: [{v}-iox:/tmp/iceoryx2]
-    ipc: shareable
+    init: true
+    command: ["vehicle", "--scenario", *scenario, "--vehicle", "{v}",
+              "--config", "/etc/hexa/services/default.toml",
+              "--bridge-config", "/etc/hexa/bridge/fleet-vehicle.toml", "--log", "/log/{v}.mcap"]
+    volumes: ["${{HEXA_CERTS}}/{v}:/etc/hexa/certs:ro", "${{HEXA_LOG_DIR:-./runs}}:/log"]
+    tmpfs: ["/tmp/iceoryx2:uid=10001,gid=10001,mode=0700"]
     shm_size: 268435456
-    network_mode: none
-  {v}-bridge:
-    <<: *service
-    command: ["bridge", "--node", "{v}-bridge", "--scenario", *scenario, "--vehicle", "{v}",
-              "--config", "/etc/hexa/bridge/fleet-vehicle.toml"]
-    volumes: [{v}-iox:/tmp/iceoryx2, "${{HEXA_CERTS}}/{v}:/etc/hexa/certs:ro"]
-    ipc: "service:{v}-shm"
     networks: [{v}]
-    depends_on: [{v}-shm, router]
-  {v}-controller:
-    <<: *service
-    command: ["controller", "--scenario", *scenario, "--vehicle", "{v}",
-              "--config", "/etc/hexa/services/default.toml"]
-    volumes: [{v}-iox:/tmp/iceoryx2]
-    ipc: "service:{v}-shm"
-    network_mode: none
-    depends_on: [{v}-shm]
-  {v}-logger:
-    <<: *service
-    command: ["logger", "--out", "/log/{v}.mcap", "--scenario", *scenario, "--vehicle", "{v}",
-              "--config", "/etc/hexa/services/default.toml"]
-    volumes: [{v}-iox:/tmp/iceoryx2, "${{HEXA_LOG_DIR:-./runs}}:/log"]
-    ipc: "service:{v}-shm"
-    network_mode: none
-    depends_on: [{v}-shm]
-  {v}-plant:
-    <<: *service
-    command: ["plant-sim", "--scenario", *scenario, "--vehicle", "{v}",
-              "--config", "/etc/hexa/services/default.toml"]
-    volumes: [{v}-iox:/tmp/iceoryx2]
-    ipc: "service:{v}-shm"
-    network_mode: none
-    depends_on: [{v}-shm, {v}-bridge, {v}-controller, {v}-logger, obstacle-gen, logger]
+    depends_on: [router, obstacle-gen, logger]
 "#
         );
     }
     s.push_str("\nnetworks:\n  ground:\n    internal: true\n");
     for v in ids {
         let _ = writeln!(s, "  {v}:\n    internal: true");
-    }
-    s.push_str("\nvolumes:\n");
-    for v in ids {
-        let _ = writeln!(s, "  {v}-iox: {{}}");
     }
     s
 }

@@ -12,7 +12,9 @@
 //! * `hexa bus echo|burst|router|nodes` — look at and exercise the transport;
 //! * `hexa sysid DATA --method dmdc|el|both` — identify models from a log or CSV, validate;
 //! * `hexa bench-transport` — one-way latency between processes per transport;
-//! * `hexa bench-fleet` — a fleet's solve time, CPU, bus traffic and latency against its size.
+//! * `hexa bench-fleet` — a fleet's solve time, CPU, bus traffic and latency against its size;
+//! * `hexa vehicle --scenario S --vehicle ID --log L` — one fleet vehicle's services,
+//!   supervised (what a vehicle's container runs).
 
 #![warn(missing_docs)]
 
@@ -45,3 +47,4 @@ pub mod solve_cmd;
 pub mod solve_instances;
 pub mod sysid_cmd;
 pub mod topology;
+pub mod vehicle_cmd;

@@ -20,8 +20,25 @@ impl Proc {
         Self::spawn_exe(&exe, name, args)
     }
 
+    /// Spawns `hexa ARGS…` (this executable) with stdout captured line by line and also
+    /// printed on this process's stdout as `NAME: line` (a supervisor whose output is the
+    /// log, as a container's is).
+    pub fn spawn_echoed(name: &str, args: &[String]) -> anyhow::Result<Self> {
+        let exe = std::env::current_exe().context("locating the hexa executable")?;
+        Self::spawn_with(&exe, name, args, true)
+    }
+
     /// Spawns `exe ARGS…` with stdout captured line by line.
     pub fn spawn_exe(exe: &std::path::Path, name: &str, args: &[String]) -> anyhow::Result<Self> {
+        Self::spawn_with(exe, name, args, false)
+    }
+
+    fn spawn_with(
+        exe: &std::path::Path,
+        name: &str,
+        args: &[String],
+        echo: bool,
+    ) -> anyhow::Result<Self> {
         let mut child = Command::new(exe)
             .args(args)
             .stdout(Stdio::piped())
@@ -30,9 +47,14 @@ impl Proc {
             .with_context(|| format!("spawning {name}"))?;
         let stdout: ChildStdout = child.stdout.take().context("stdout")?;
         let (tx, rx) = std::sync::mpsc::channel();
+        let label = name.to_string();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
+                if echo {
+                    println!("{label}: {line}");
+                }
+                // The reader may have gone (the process was reaped); an echo goes on.
+                if tx.send(line).is_err() && !echo {
                     break;
                 }
             }
@@ -64,11 +86,11 @@ impl Proc {
 
     /// Sends SIGTERM and waits for the exit (SIGKILL after 5 s).
     pub fn terminate(mut self) -> anyhow::Result<std::process::ExitStatus> {
-        let pid = self.child.id() as i32;
-        let _ = Command::new("kill")
-            .arg("-TERM")
-            .arg(pid.to_string())
-            .status();
+        let pid = self.child.id() as libc::pid_t;
+        // Not the `kill` command: a minimal image (a container's) need not have one.
+        // SAFETY: kill(2) takes no pointers; the pid is our own child, not yet reaped, so it
+        // names no other process.
+        let _ = unsafe { libc::kill(pid, libc::SIGTERM) };
         let deadline = Instant::now() + Duration::from_secs(5);
         while Instant::now() < deadline {
             if let Some(status) = self.child.try_wait()? {

@@ -74,18 +74,32 @@ pub(crate) struct Service {
     pub(crate) proc: Option<Proc>,
     pub(crate) restarts: u32,
     pub(crate) failed: bool,
+    /// Its stdout also goes to this process's, each line prefixed with its name.
+    echo: bool,
 }
 
 impl Service {
     pub(crate) fn new(spec: &StackSpec, name: ServiceName) -> Self {
+        Self::from_argv(name, None, spec.argv(name))
+    }
+
+    /// `name` run as `hexa ARGS…` (`args` begins with the subcommand), serving `vehicle`.
+    pub(crate) fn from_argv(name: ServiceName, vehicle: Option<&str>, args: Vec<String>) -> Self {
         Self {
             name,
-            vehicle: None,
-            args: spec.argv(name),
+            vehicle: vehicle.map(str::to_owned),
+            args,
             proc: None,
             restarts: 0,
             failed: false,
+            echo: false,
         }
+    }
+
+    /// Its stdout, after `ready`, printed on this process's as `NAME: line`.
+    pub(crate) fn echoed(mut self) -> Self {
+        self.echo = true;
+        self
     }
 
     /// `name` serving vehicle `vehicle` of a fleet.
@@ -94,6 +108,12 @@ impl Service {
         s.args.extend(["--vehicle".into(), vehicle.to_owned()]);
         s.vehicle = Some(vehicle.to_owned());
         s
+    }
+
+    /// Its command line after the executable.
+    #[cfg(test)]
+    pub(crate) fn args(&self) -> &[String] {
+        &self.args
     }
 
     /// Its name, with its vehicle in a fleet.
@@ -108,7 +128,11 @@ impl Service {
     pub(crate) fn start(&mut self) -> anyhow::Result<String> {
         // Each service is its own process: this executable's subcommand of the same name (the
         // stand-alone binaries run the same code).
-        let mut p = Proc::spawn(self.name.as_str(), &self.args)?;
+        let mut p = if self.echo {
+            Proc::spawn_echoed(self.name.as_str(), &self.args)?
+        } else {
+            Proc::spawn(self.name.as_str(), &self.args)?
+        };
         let ready = p.wait_line("ready", Duration::from_secs(30))?;
         self.proc = Some(p);
         Ok(ready)

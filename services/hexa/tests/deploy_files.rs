@@ -94,12 +94,22 @@ fn a_fleet_of_other_ids_gets_an_acl_zenoh_accepts_naming_each_vehicle() {
     assert!(!router.contains("uav0"), "only the ids asked for");
     let compose = read(out.join("compose.fleet8.yaml"));
     for id in ids {
-        for service in ["shm", "bridge", "controller", "plant"] {
-            assert!(
-                compose.contains(&format!("\n  {id}-{service}:\n")),
-                "{id}-{service}"
-            );
-        }
+        // One container per vehicle, its supervisor running the vehicle's services.
+        assert!(
+            compose.contains(&format!("\n  {id}:\n")),
+            "{id}'s container"
+        );
+        assert!(
+            compose.contains(&format!(
+                "command: [\"vehicle\", \"--scenario\", *scenario, \"--vehicle\", \"{id}\","
+            )),
+            "{id} runs `hexa vehicle`"
+        );
+        assert!(compose.contains(&format!("\"--log\", \"/log/{id}.mcap\"]")));
+        assert!(
+            !compose.contains(&format!("{id}-shm")),
+            "no shared memory across containers"
+        );
     }
     assert!(compose.contains("/etc/hexa/zenoh/router-fleet8.json5"));
     // docker-compose itself reads the file, where it is installed.

@@ -16,6 +16,8 @@ pub enum ServiceName {
     VehicleLink,
     /// The live viewer (stacks run with `--live`).
     Viewer,
+    /// The iceoryx2 ↔ Zenoh bridge (a host joined to others, as a fleet's vehicle is).
+    Bridge,
 }
 
 /// What a supervisor does when a service exits with an error.
@@ -76,6 +78,7 @@ impl ServiceName {
             ServiceName::PlantSim => "plant-sim",
             ServiceName::VehicleLink => "vehicle-link",
             ServiceName::Viewer => "viewer",
+            ServiceName::Bridge => "bridge",
         }
     }
 
