@@ -118,7 +118,37 @@ fn fly(d: &mut Deployment, log: &str, containers: usize) {
     check_flight(&d.project, &d.log(log));
 }
 
-#[test]
+/// Deployments flown at once unless `--test-threads` says otherwise. Each test mostly waits on
+/// a real-time flight in containers, so libtest's default of one test per core would leave
+/// the machine idle for most of the run; the flights' bars (tracking against the lockstep
+/// figure, recovery times) hold with four at once on 2 cores.
+const DEPLOYMENTS_AT_ONCE: usize = 4;
+
+/// The trials, each named after its function.
+macro_rules! trials {
+    ($($test:ident),* $(,)?) => {
+        vec![$(libtest_mimic::Trial::test(stringify!($test), || {
+            $test();
+            Ok(())
+        })),*]
+    };
+}
+
+fn main() -> std::process::ExitCode {
+    let mut args = libtest_mimic::Arguments::from_args();
+    args.test_threads = args.test_threads.or(Some(DEPLOYMENTS_AT_ONCE));
+    let trials = trials![
+        one_host_compose_flies_paper_sim,
+        split_ground_controller_flies_paper_sim,
+        split_onboard_controller_flies_paper_sim,
+        vehicle_compose_flies_paper_sim_through_mavlink,
+        one_host_compose_restarts_each_crashed_service,
+        split_partition_and_rogues,
+        fleet_compose_flies_the_swap_through_a_router_and_a_controller_crash_and_no_vehicle_speaks_for_another,
+    ];
+    libtest_mimic::run(&args, trials).exit_code()
+}
+
 fn one_host_compose_flies_paper_sim() {
     if !docker_ready() {
         return;
@@ -161,7 +191,6 @@ fn one_host_compose_flies_paper_sim() {
     );
 }
 
-#[test]
 fn split_ground_controller_flies_paper_sim() {
     if !docker_ready() {
         return;
@@ -177,7 +206,6 @@ fn split_ground_controller_flies_paper_sim() {
     fly(&mut d, "ground.mcap", 11);
 }
 
-#[test]
 fn split_onboard_controller_flies_paper_sim() {
     if !docker_ready() {
         return;
@@ -194,7 +222,6 @@ fn split_onboard_controller_flies_paper_sim() {
 /// The vehicle deployment: the loop closes through MAVLink between the companion computer's
 /// vehicle-link and the flight controller's container (a simulated PX4), and the ground
 /// records what the air bridge sends down over Zenoh with mutual TLS.
-#[test]
 fn vehicle_compose_flies_paper_sim_through_mavlink() {
     if !docker_ready() {
         return;
@@ -563,7 +590,6 @@ fn check_restarts(log: &Path, name: &str, crashes: &Crashes) {
     );
 }
 
-#[test]
 fn one_host_compose_restarts_each_crashed_service() {
     if !docker_ready() {
         return;
@@ -605,7 +631,6 @@ fn audit_trail(d: &Deployment) {
     );
 }
 
-#[test]
 fn split_partition_and_rogues() {
     if !docker_ready() {
         return;
@@ -763,7 +788,6 @@ fn print_last_seconds(log: &hexa_log::Log) {
     }
 }
 
-#[test]
 fn fleet_compose_flies_the_swap_through_a_router_and_a_controller_crash_and_no_vehicle_speaks_for_another()
  {
     if !docker_ready() {
