@@ -26,7 +26,8 @@
 //!   is killed and its container's supervisor starts it again (it joins the flight where the
 //!   vehicle stopped); 0 separation and 0 obstacle violations (from the vehicles' own logs,
 //!   complete through the outage), every vehicle at its goal; states for uav0 published with
-//!   uav1's certificate never reach the ground's log.
+//!   uav1's certificate never reach the ground's log, and the router's audit trail names that
+//!   burst once.
 //!
 //! Each flight is the whole `paper-sim` scenario (100 s) in real time; its log must show zero
 //! safety violations and a tracking RMSE within 15 % of the lockstep figure of the same
@@ -853,6 +854,26 @@ fn fleet_compose_flies_the_swap_through_a_router_and_a_controller_crash_and_no_v
     {
         eprintln!("figure fleet compose uav2: {}", line.trim());
     }
+    // The router's audit trail names the refused burst at the shipped log level.
+    for line in printed
+        .lines()
+        .filter(|l| is_of(l, "router") && l.contains("audit:"))
+    {
+        eprintln!("figure fleet compose router: {}", line.trim());
+    }
+    assert_eq!(
+        of(
+            "router",
+            "audit: denied: uav1 Put (ingress) on hexa/uav0/state"
+        ),
+        1,
+        "the router's audit trail names uav1's put on uav0's state, once"
+    );
+    assert_eq!(
+        of("router", "audit: denied: ground"),
+        0,
+        "nothing the ground does is denied"
+    );
     assert_eq!(
         of("uav2", "hexa vehicle: controller exited"),
         1,

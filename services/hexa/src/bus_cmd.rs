@@ -319,10 +319,10 @@ fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
     };
     let cfg = settings.zenoh_config()?;
     let stop = hexa_service::StopFlag::install()?;
-    // Zenoh logs through `tracing`, to nothing unless a subscriber is installed: the router's
-    // audit trail (refused handshakes at WARN; ACL decisions on
-    // `zenoh::net::routing::interceptor::access_control`) goes to stderr per RUST_LOG.
-    zenoh::try_init_log_from_env();
+    // Zenoh logs through `tracing`, to nothing unless a subscriber is installed: its logs go
+    // to stderr per RUST_LOG (default warn), and the ACL's denials, which zenoh reports only
+    // at TRACE, as the audit trail (router_audit.rs).
+    let audit = crate::router_audit::install();
     let session = {
         use zenoh::Wait;
         zenoh::open(cfg)
@@ -334,6 +334,7 @@ fn router(a: &RouterArgs) -> anyhow::Result<ExitCode> {
     while !stop.is_set() {
         std::thread::sleep(Duration::from_millis(50));
     }
+    audit.flush();
     Ok(ExitCode::SUCCESS)
 }
 

@@ -37,6 +37,7 @@ pub mod procs;
 pub mod raw_transport;
 pub mod reference;
 pub mod report_cmd;
+pub mod router_audit;
 pub mod run_cmd;
 pub mod run_fleet;
 pub mod run_progress;
