@@ -67,18 +67,24 @@ fn a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim() {
     // by far more than a subscription holds (a lockstep swap flies hundreds of periods a
     // second), and its lossless domain makes the publishers wait for it instead of
     // overwriting what it has not read. Every message is still logged (below).
+    // It is stopped once every plant is up and the logger has had a moment to open its side
+    // of each new publisher's channel: iceoryx2 drops, without waiting, what a publisher sends
+    // to a subscriber that has not yet done so once that channel is full (lossless or not),
+    // so a logger descheduled at a publisher's start is a gap this test does not cover
+    // (docs/fleet.md).
     let file_arg = file.display().to_string();
     let log_arg = log_path.display().to_string();
     let deadline = Instant::now() + Duration::from_secs(60);
     let (logger, plant) = loop {
         let logger = hexa_tests::stack::pid_with_args(&["logger", &log_arg]);
-        let plant = hexa_tests::stack::pid_with_args(&["plant-sim", &file_arg]);
+        let plant = hexa_tests::stack::pid_with_args(&["plant-sim", &file_arg, "uav3"]);
         if let (Some(l), Some(p)) = (logger, plant) {
             break (l, p);
         }
         assert!(Instant::now() < deadline, "hexa run started no plant");
         std::thread::sleep(Duration::from_millis(2));
     };
+    std::thread::sleep(Duration::from_millis(100));
     let signal = |sig: &str| {
         let ok = Command::new("kill")
             .args([sig, &logger.to_string()])
