@@ -10,9 +10,11 @@
 //!   this process's, each line prefixed with its name, its stderr as it is.
 //! * The plant is the vehicle: when it ends (the scenario's end) the others are stopped with
 //!   SIGTERM, the logger last so it records everything, and this process exits with the
-//!   plant's status (one that did not stop cleanly is named on stderr). SIGTERM or SIGINT does the same at once (exit 0). A service that does not
-//!   come back is left down and the flight goes on (the plant's watchdog holds a vehicle
-//!   without a controller): starting the whole tree again would start a new flight.
+//!   plant's status (a service that did not stop cleanly is named on stderr). SIGTERM or
+//!   SIGINT does the same at once (exit 0).
+//! * A service that does not come back is left down and the flight goes on (the plant's
+//!   watchdog holds a vehicle without a controller): starting the whole tree again would
+//!   start a new flight.
 //!
 //! One process tree in one IPC namespace: nothing shares shared memory across containers.
 
