@@ -25,7 +25,8 @@ x-service: &service
   image: ${HEXA_IMAGE:-hexa:local}
   build: { context: .., dockerfile: deploy/Dockerfile }
   user: "10001:10001"
-  # Restarted by Docker when the process dies of a fault; `docker kill`/`stop` leave it down.
+  # Restarted by Docker when the process dies of a fault; `docker kill`/`stop` leave it down
+  # (under `hexa deploy up`, a container stopped so with a non-zero status is started again).
   restart: on-failure
   security_opt: ["no-new-privileges:true"]
   cap_drop: [ALL]
@@ -64,6 +65,9 @@ services:
   uav0:
     <<: *service
     init: true
+    # The vehicle (its supervisor restarts its services): a new container would be a new
+    # flight from the start, so it is never restarted.
+    restart: "no"
     command: ["vehicle", "--scenario", *scenario, "--vehicle", "uav0",
               "--config", "/etc/hexa/services/default.toml",
               "--bridge-config", "/etc/hexa/bridge/fleet-vehicle.toml", "--log", "/log/uav0.mcap"]
@@ -77,6 +81,9 @@ services:
   uav1:
     <<: *service
     init: true
+    # The vehicle (its supervisor restarts its services): a new container would be a new
+    # flight from the start, so it is never restarted.
+    restart: "no"
     command: ["vehicle", "--scenario", *scenario, "--vehicle", "uav1",
               "--config", "/etc/hexa/services/default.toml",
               "--bridge-config", "/etc/hexa/bridge/fleet-vehicle.toml", "--log", "/log/uav1.mcap"]
@@ -90,6 +97,9 @@ services:
   uav2:
     <<: *service
     init: true
+    # The vehicle (its supervisor restarts its services): a new container would be a new
+    # flight from the start, so it is never restarted.
+    restart: "no"
     command: ["vehicle", "--scenario", *scenario, "--vehicle", "uav2",
               "--config", "/etc/hexa/services/default.toml",
               "--bridge-config", "/etc/hexa/bridge/fleet-vehicle.toml", "--log", "/log/uav2.mcap"]
@@ -103,6 +113,9 @@ services:
   uav3:
     <<: *service
     init: true
+    # The vehicle (its supervisor restarts its services): a new container would be a new
+    # flight from the start, so it is never restarted.
+    restart: "no"
     command: ["vehicle", "--scenario", *scenario, "--vehicle", "uav3",
               "--config", "/etc/hexa/services/default.toml",
               "--bridge-config", "/etc/hexa/bridge/fleet-vehicle.toml", "--log", "/log/uav3.mcap"]

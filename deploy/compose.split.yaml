@@ -19,7 +19,8 @@ x-service: &service
   build: { context: .., dockerfile: deploy/Dockerfile }
   user: "10001:10001"
   # Restarted by Docker when the process dies of a fault (a crash, an OOM kill, a signal):
-  # `docker kill` and `docker stop` are an operator's stop and leave it down (Docker's rule).
+  # `docker kill` and `docker stop` are an operator's stop and leave it down (Docker's rule);
+  # under `hexa deploy up` a container stopped so with a non-zero status is started again.
   restart: on-failure
   # Hardening: no privilege gain, no capabilities, a read-only root file system (the services
   # write only their volumes and the shared memory).
@@ -36,6 +37,8 @@ services:
   air-shm:
     <<: *service
     command: ["bus", "hold"]
+    # Never restarted: a new holder would be a new IPC namespace, splitting the host.
+    restart: "no"
     volumes: [air-iox:/tmp/iceoryx2]
     ipc: shareable
     shm_size: 268435456
@@ -46,6 +49,8 @@ services:
   ground-shm:
     <<: *service
     command: ["bus", "hold"]
+    # Never restarted: a new holder would be a new IPC namespace, splitting the host.
+    restart: "no"
     volumes: [ground-iox:/tmp/iceoryx2]
     ipc: shareable
     shm_size: 268435456
@@ -83,6 +88,8 @@ services:
     network_mode: none
   plant-sim:
     <<: *service
+    # The vehicle: never restarted, a new plant would be a new flight from the start.
+    restart: "no"
     command: ["plant-sim", "--scenario", *scenario, "--config", "/etc/hexa/services/default.toml"]
     volumes: [air-iox:/tmp/iceoryx2]
     ipc: "service:air-shm"

@@ -5,6 +5,8 @@
 #
 #   deploy/build-image.sh                      # or: docker build -f deploy/Dockerfile -t hexa:local .
 #   HEXA_LOG_DIR=$PWD/runs/compose docker-compose -f deploy/compose.yaml up
+#   # or supervised from the host (a `docker kill`ed container is started again):
+#   HEXA_LOG_DIR=$PWD/runs/compose hexa deploy up -f deploy/compose.yaml --exit-with plant-sim
 #
 # The plant flies the scenario in real time and exits when it ends; `docker-compose down`
 # then stops the others (SIGTERM: each exits 0, the logger closes its MCAP file first).
@@ -16,7 +18,8 @@ x-service: &service
   build: { context: .., dockerfile: deploy/Dockerfile }
   user: "10001:10001"
   # Restarted by Docker when the process dies of a fault (a crash, an OOM kill, a signal):
-  # `docker kill` and `docker stop` are an operator's stop and leave it down (Docker's rule).
+  # `docker kill` and `docker stop` are an operator's stop and leave it down (Docker's rule);
+  # under `hexa deploy up` a container stopped so with a non-zero status is started again.
   restart: on-failure
   # Hardening: no privilege gain, no capabilities, a read-only root file system (the services
   # write only their volumes and the shared memory).
@@ -41,6 +44,8 @@ services:
     <<: *service
     depends_on: []
     command: ["bus", "hold"]
+    # Never restarted: a new holder would be a new IPC namespace, splitting the host.
+    restart: "no"
     ipc: shareable
     shm_size: 268435456
     network_mode: none
@@ -72,6 +77,8 @@ services:
     depends_on: [shm, logger]
   plant-sim:
     <<: *service
+    # The vehicle: never restarted, a new plant would be a new flight from the start.
+    restart: "no"
     command: ["plant-sim", "--scenario", "${HEXA_SCENARIO:-/etc/hexa/scenarios/paper-sim.toml}",
               "--config", "/etc/hexa/services/default.toml"]
     depends_on: [shm, controller, obstacle-gen]

@@ -3,10 +3,10 @@
 //! * `one_host_compose_flies_paper_sim` — `deploy/compose.yaml`: five containers over iceoryx2
 //!   around the shared-memory holder, the live viewer among them (a Foxglove WebSocket client
 //!   receives the state and the scene).
-//! * `one_host_compose_restarts_each_crashed_service` — the same file; the processes of the
-//!   logger, the controller, obstacle-gen and the viewer killed in turn mid-flight: Docker
-//!   restarts each into the same shared memory, the new logger file holds every topic, the new
-//!   controller commands again.
+//! * `one_host_compose_restarts_each_crashed_service` — the same file under `hexa deploy up`;
+//!   the containers of the logger, the controller, obstacle-gen and the viewer `docker kill`ed
+//!   in turn mid-flight: the supervisor starts each again into the same shared memory, the new
+//!   logger file holds every topic, the new controller commands again.
 //! * `split_*_flies_paper_sim` — `deploy/compose.split.yaml`, controller on the ground and
 //!   onboard (the env files `deploy/split-*.env`), through the TLS router with its ACL; on the
 //!   ground one, a ground-identity client announcing `plant-sim` is not seen by the air side
@@ -14,9 +14,10 @@
 //! * `vehicle_compose_flies_paper_sim_through_mavlink` — `deploy/compose.vehicle.yaml`: the
 //!   companion computer and a simulated PX4 over MAVLink, bridged to the ground.
 //! * `split_partition_and_rogues` — rogue containers without a certificate and with a valid
-//!   certificate of the wrong identity, then the ground network cut for 5 s, then the processes
-//!   of the ground logger, the controller, the router and both bridges killed in turn
-//!   (restarted by Docker; the vehicle hovers and resumes each time).
+//!   certificate of the wrong identity, then the ground network cut for 5 s, then, under
+//!   `hexa deploy up`, the containers of the ground logger and the controller `docker kill`ed
+//!   (started again by the supervisor) and the processes of the router and both bridges killed
+//!   (restarted by Docker) in turn; the vehicle hovers and resumes each time.
 //! * `fleet_compose_flies_the_swap_through_a_router_and_a_controller_crash_and_no_vehicle_speaks_for_another`
 //!   — `deploy/compose.fleet.yaml`: four vehicle containers (each `hexa vehicle`: bridge,
 //!   controller, logger and plant as supervised processes, on a network of its own) and the
@@ -471,19 +472,68 @@ impl Crashes {
     }
 }
 
-/// Kills each service's process in turn (the logger first, then the controller, then the
-/// others), waiting each time for Docker to restart it and the flight to go on for a while.
-fn crash_in_turn(d: &Deployment, services: &[&'static str]) -> Crashes {
+/// How a service is taken down in [`crash_in_turn`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fault {
+    /// Its process is SIGKILLed from the host, as a crash or the OOM killer does: Docker's
+    /// restart policy brings it back.
+    Crash,
+    /// `docker kill`: an operator's stop to Docker; `hexa deploy up` brings it back.
+    DockerKill,
+}
+
+/// Takes each service down in turn (the logger first, then the controller, then the
+/// others), waiting each time for it to run again and the flight to go on for a while.
+fn crash_in_turn(d: &Deployment, faults: &[(&'static str, Fault)]) -> Crashes {
     let mut out = Vec::new();
-    for &service in services {
-        let killed = d.crash(service);
-        let back = d.wait_restarted(service, 1, Duration::from_secs(60));
-        out.push((service, killed, back));
+    for &(service, fault) in faults {
+        let back = match fault {
+            Fault::Crash => {
+                let killed = d.crash(service);
+                (
+                    killed,
+                    d.wait_restarted(service, 1, Duration::from_secs(60)),
+                )
+            }
+            Fault::DockerKill => {
+                let pid = d.pid(service);
+                let killed = d.docker_kill(service);
+                (
+                    killed,
+                    d.wait_running_again(service, &pid, Duration::from_secs(60)),
+                )
+            }
+        };
+        out.push((service, back.0, back.1));
         // Long enough for the loop to close again before the next kill, short enough that
         // the last restart is well inside the 100 s flight on a loaded machine.
         std::thread::sleep(Duration::from_secs(5));
     }
     Crashes(out)
+}
+
+/// `hexa deploy up` ended with the flight (exit 0) and says it started each of `killed`
+/// again after its `docker kill`, once.
+fn check_supervisor(d: &mut Deployment, name: &str, killed: &[&str]) {
+    let (code, out) = d.wait_supervisor(Duration::from_secs(300));
+    eprintln!("{name}: hexa deploy up:\n{out}");
+    assert_eq!(code, 0, "{name}: hexa deploy up's exit code:\n{out}");
+    for service in killed {
+        let restarts = out
+            .lines()
+            .filter(|l| {
+                l.contains(&format!("] {service} ("))
+                    && l.contains("died (exit 137) and Docker left it stopped")
+                    && l.contains("started again")
+            })
+            .count();
+        assert_eq!(restarts, 1, "{name}: {service} started again once:\n{out}");
+    }
+    assert!(
+        out.lines()
+            .any(|l| l.contains("] plant-sim (") && l.contains("stopped (exit 0); done")),
+        "{name}: the flight's end ended the deployment:\n{out}"
+    );
 }
 
 /// The logs after the crashes: the killed logger's file reads to its last flush, the new one
@@ -596,11 +646,12 @@ fn one_host_compose_restarts_each_crashed_service() {
         return;
     }
     let mut d = Deployment::new("crash", "compose.yaml", None);
-    d.up();
+    d.up_supervised("plant-sim");
     std::thread::sleep(Duration::from_secs(15));
-    let crashes = crash_in_turn(&d, &["logger", "controller", "obstacle-gen", "viewer"]);
-    let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
-    assert_eq!(plant, 0, "plant-sim exit code");
+    let killed = ["logger", "controller", "obstacle-gen", "viewer"];
+    let faults: Vec<_> = killed.iter().map(|&s| (s, Fault::DockerKill)).collect();
+    let crashes = crash_in_turn(&d, &faults);
+    check_supervisor(&mut d, "one-host", &killed);
     d.down_after_crashes(6, &crashes.names());
     check_restarts(&d.log("log.mcap"), "one-host", &crashes);
 }
@@ -638,7 +689,7 @@ fn split_partition_and_rogues() {
     }
     let mut d = Deployment::new("partition", "compose.split.yaml", Some("split-ground.env"));
     d.make_certs();
-    d.up();
+    d.up_supervised("plant-sim");
     std::thread::sleep(Duration::from_secs(8));
     rogues(&d);
 
@@ -657,18 +708,27 @@ fn split_partition_and_rogues() {
         states.iter().all(|(_, s, _)| s == "running"),
         "after the partition every container runs: {states:?}"
     );
+    // The ground's logger and controller by `docker kill` (started again by hexa deploy up),
+    // the router and both bridges by a crash of their process (restarted by Docker).
     let crashes = crash_in_turn(
         &d,
         &[
-            "logger",
-            "controller",
-            "router",
-            "air-bridge",
-            "ground-bridge",
+            ("logger", Fault::DockerKill),
+            ("controller", Fault::DockerKill),
+            ("router", Fault::Crash),
+            ("air-bridge", Fault::Crash),
+            ("ground-bridge", Fault::Crash),
         ],
     );
-    let plant = d.wait_exit("plant-sim", Duration::from_secs(300));
-    assert_eq!(plant, 0, "plant-sim exit code");
+    check_supervisor(&mut d, "split", &["logger", "controller"]);
+    for service in ["router", "air-bridge", "ground-bridge"] {
+        let out = d.supervisor_output();
+        assert!(
+            out.lines()
+                .any(|l| l.contains(&format!("] {service} (")) && l.contains("Docker restarts it")),
+            "split: hexa deploy up left {service}'s restart to Docker:\n{out}"
+        );
+    }
     d.down_after_crashes(11, &crashes.names());
     check_restarts(&d.log("ground.mcap"), "split", &crashes);
     audit_trail(&d);

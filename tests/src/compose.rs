@@ -125,6 +125,8 @@ pub struct Deployment {
     /// keeps only its last 256 events for a later `--since` query, which deployments side by
     /// side overrun.
     deaths: Option<std::process::Child>,
+    /// `hexa deploy up`, when the project runs under it ([`Deployment::up_supervised`]).
+    supervisor: Option<std::process::Child>,
 }
 
 impl Deployment {
@@ -161,6 +163,7 @@ impl Deployment {
             started_s: now_ns() / 1_000_000_000,
             down: false,
             deaths: None,
+            supervisor: None,
         }
     }
 
@@ -231,6 +234,109 @@ impl Deployment {
         self.compose(&["up", "-d", "--no-build"]);
     }
 
+    /// `hexa deploy up --exit-with SERVICE` on the project, in the background (its output in
+    /// the test's `supervisor.log`): the deployment comes up, and a container stopped by
+    /// `docker kill` is started again.
+    pub fn up_supervised(&mut self, exit_with: &str) {
+        self.watch_deaths();
+        let log = std::fs::File::create(self.supervisor_log()).expect("supervisor log");
+        let child = Command::new(crate::hexa_exe())
+            .args(["deploy", "up"])
+            .args(&self.args)
+            .args(["--exit-with", exit_with])
+            .envs(self.env.iter().map(|(k, v)| (k, v)))
+            .stdin(Stdio::null())
+            .stdout(log.try_clone().expect("log handle"))
+            .stderr(log)
+            .spawn()
+            .expect("hexa deploy up");
+        self.supervisor = Some(child);
+        // Up once every service's container runs.
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while !self.supervisor_output().contains(" up (") {
+            if let Some(status) = self
+                .supervisor
+                .as_mut()
+                .and_then(|c| c.try_wait().expect("supervisor"))
+            {
+                panic!(
+                    "{}: hexa deploy up exited {status}:\n{}",
+                    self.project,
+                    self.supervisor_output()
+                );
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{}: hexa deploy up not up after 120 s:\n{}",
+                self.project,
+                self.supervisor_output()
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    fn supervisor_log(&self) -> PathBuf {
+        self.dir.join("supervisor.log")
+    }
+
+    /// What `hexa deploy up` printed so far.
+    pub fn supervisor_output(&self) -> String {
+        std::fs::read_to_string(self.supervisor_log()).unwrap_or_default()
+    }
+
+    /// Waits (up to `timeout`) for `hexa deploy up` to end; its exit code and output.
+    pub fn wait_supervisor(&mut self, timeout: Duration) -> (i32, String) {
+        let child = self.supervisor.as_mut().expect("up_supervised first");
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = child.try_wait().expect("supervisor") {
+                self.supervisor = None;
+                return (status.code().unwrap_or(-1), self.supervisor_output());
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{}: hexa deploy up still running after {timeout:?}:\n{}",
+                self.project,
+                self.supervisor_output()
+            );
+            std::thread::sleep(Duration::from_millis(500));
+        }
+    }
+
+    /// The host pid of `service`'s main process.
+    pub fn pid(&self, service: &str) -> String {
+        inspect(&self.container(service), "{{.State.Pid}}")
+    }
+
+    /// `docker kill` of `service`'s container (SIGKILL, an operator's stop to Docker); returns
+    /// the wall time.
+    pub fn docker_kill(&self, service: &str) -> u64 {
+        let id = self.container(service);
+        let at = now_ns();
+        run(Command::new("docker").args(["kill", &id]));
+        at
+    }
+
+    /// Waits (up to `timeout`) until `service`'s container runs a process other than
+    /// `old_pid`; returns the wall time it was seen running.
+    pub fn wait_running_again(&self, service: &str, old_pid: &str, timeout: Duration) -> u64 {
+        let id = self.container(service);
+        let deadline = Instant::now() + timeout;
+        loop {
+            let s = inspect(&id, "{{.State.Status}} {{.State.Pid}}");
+            if s.strip_prefix("running ").is_some_and(|pid| pid != old_pid) {
+                return now_ns();
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{}: {service} not running again after {timeout:?}: {s}\n{}",
+                self.project,
+                self.supervisor_output()
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
     /// Where the host publishes `service`'s container port `port` (`HOST:PORT`).
     pub fn published(&self, service: &str, port: u16) -> String {
         let addr = stdout(&self.compose(&["port", service, &port.to_string()]));
@@ -289,6 +395,10 @@ impl Deployment {
     /// `compose down`: the exit code of every container that stopped during the test, read
     /// from the engine's `die` events (the containers are gone afterwards).
     pub fn down(&mut self) -> Vec<(String, i64)> {
+        if let Some(mut supervisor) = self.supervisor.take() {
+            let _ = supervisor.kill();
+            let _ = supervisor.wait();
+        }
         // Every container's output, kept with the logs (a failed test keeps its folder).
         let logs = self.compose(&["logs", "--no-color", "--timestamps"]);
         let _ = std::fs::write(self.dir.join("compose.log"), &logs.stdout);
@@ -331,8 +441,7 @@ impl Deployment {
     /// OOM killer does; returns the wall time. (Not `docker kill`: Docker counts that as an
     /// operator's stop and never restarts the container.)
     pub fn crash(&self, service: &str) -> u64 {
-        let id = self.container(service);
-        let pid = inspect(&id, "{{.State.Pid}}");
+        let pid = self.pid(service);
         let at = now_ns();
         run(Command::new("kill").args(["-KILL", pid.trim()]));
         at
@@ -409,6 +518,10 @@ impl Deployment {
 
 impl Drop for Deployment {
     fn drop(&mut self) {
+        if let Some(mut supervisor) = self.supervisor.take() {
+            let _ = supervisor.kill();
+            let _ = supervisor.wait();
+        }
         if let Some(mut watcher) = self.deaths.take() {
             let _ = watcher.kill();
             let _ = watcher.wait();

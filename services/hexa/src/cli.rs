@@ -77,7 +77,8 @@ pub enum Command {
     /// Identify the velocity dynamics (DMDc, Euler–Lagrange) from a log or CSV, validate on
     /// held-out data, and write model files.
     Sysid(crate::sysid_cmd::SysidArgs),
-    /// Write deployment files: a fleet's compose file and its router's access-control list.
+    /// Write deployment files (a fleet's compose file and its router's ACL), or bring a
+    /// compose deployment up under a supervisor that restarts what `docker kill` stopped.
     #[command(subcommand)]
     Deploy(crate::deploy_cmd::DeployCommand),
 }
@@ -96,7 +97,7 @@ impl Command {
                 | Command::Export(_)
                 | Command::Log(_)
                 | Command::Sysid(_)
-                | Command::Deploy(_)
+                | Command::Deploy(crate::deploy_cmd::DeployCommand::Fleet(_))
         )
     }
 }

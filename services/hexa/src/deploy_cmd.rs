@@ -1,5 +1,5 @@
-//! `hexa deploy fleet`: the compose file and the router's access-control list of a fleet, for
-//! any set of vehicle ids.
+//! `hexa deploy`: `fleet` writes the compose file and the router's access-control list of a
+//! fleet, for any set of vehicle ids; `up` is in [`crate::deploy_up`].
 //!
 //! Zenoh's ACL has no per-identity key template, so a rule that lets a vehicle publish only its
 //! own keys names the vehicle; written by hand for N vehicles that is N copies of two rules,
@@ -20,6 +20,9 @@ pub enum DeployCommand {
     /// Write a fleet's compose file and its router's ACL (each vehicle's certificate may
     /// publish only its own keys).
     Fleet(FleetDeployArgs),
+    /// Bring a compose deployment up and supervise it from the host: a container that dies
+    /// non-zero is started again by its own restart policy, after a `docker kill` too.
+    Up(crate::deploy_up::DeployUpArgs),
 }
 
 /// `hexa deploy fleet`.
@@ -52,6 +55,7 @@ const VEHICLE_PUBLISHES: [&str; 5] = ["state", "true_state", "telemetry", "plan"
 /// Runs `hexa deploy`.
 pub fn run(cmd: &DeployCommand) -> anyhow::Result<ExitCode> {
     match cmd {
+        DeployCommand::Up(args) => crate::deploy_up::run(args),
         DeployCommand::Fleet(args) => {
             let ids = fleet_ids(args)?;
             let name = VehicleId::new(&args.name)
@@ -190,7 +194,8 @@ x-service: &service
   image: ${{HEXA_IMAGE:-hexa:local}}
   build: {{ context: .., dockerfile: deploy/Dockerfile }}
   user: "10001:10001"
-  # Restarted by Docker when the process dies of a fault; `docker kill`/`stop` leave it down.
+  # Restarted by Docker when the process dies of a fault; `docker kill`/`stop` leave it down
+  # (under `hexa deploy up`, a container stopped so with a non-zero status is started again).
   restart: on-failure
   security_opt: ["no-new-privileges:true"]
   cap_drop: [ALL]
@@ -241,6 +246,9 @@ services:
             r#"  {v}:
     <<: *service
     init: true
+    # The vehicle (its supervisor restarts its services): a new container would be a new
+    # flight from the start, so it is never restarted.
+    restart: "no"
     command: ["vehicle", "--scenario", *scenario, "--vehicle", "{v}",
               "--config", "/etc/hexa/services/default.toml",
               "--bridge-config", "/etc/hexa/bridge/fleet-vehicle.toml", "--log", "/log/{v}.mcap"]

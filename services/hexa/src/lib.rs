@@ -14,7 +14,9 @@
 //! * `hexa bench-transport` — one-way latency between processes per transport;
 //! * `hexa bench-fleet` — a fleet's solve time, CPU, bus traffic and latency against its size;
 //! * `hexa vehicle --scenario S --vehicle ID --log L` — one fleet vehicle's services,
-//!   supervised (what a vehicle's container runs).
+//!   supervised (what a vehicle's container runs);
+//! * `hexa deploy fleet|up` — write a fleet's deployment files; bring a compose deployment up
+//!   under a supervisor that restarts what `docker kill` stopped.
 
 #![warn(missing_docs)]
 
@@ -28,6 +30,7 @@ pub mod bus_cmd;
 pub mod cli;
 pub mod cpu_latency;
 pub mod deploy_cmd;
+pub mod deploy_up;
 pub mod fleet_summary;
 pub mod launch;
 pub mod live_client;
