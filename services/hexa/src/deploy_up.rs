@@ -392,7 +392,7 @@ impl Supervisor<'_> {
             parts.push(what);
         }
         if parts.is_empty() {
-            parts.push("no container died".into());
+            parts.push("no container died while supervised".into());
         }
         if self.malformed > 0 {
             parts.push(format!("{} event lines not understood", self.malformed));
