@@ -131,6 +131,13 @@ fn a_fleet_flown_as_processes_in_lockstep_flies_as_hexa_sim() {
     }
     // Every vehicle's every topic on its own channels; a plan announced for every state.
     let logs = hexa_log::read_run_logs_by_vehicle(&log_path).expect("log");
+    // The second's stop was waited out: no publisher gave its reader up.
+    assert!(
+        logs.values()
+            .flat_map(|l| &l.health)
+            .all(|h| h.readers_given_up == 0),
+        "a reader stopped for 1 s was given up"
+    );
     let ticks = scenario.ticks();
     for v in &sim.vehicles {
         let log = &logs[&v.id];
@@ -291,6 +298,84 @@ impl FleetProcs {
             .expect("running");
         self.procs.remove(i).2
     }
+}
+
+/// A reader stopped for longer than the lossless wait is given up by the publishers it holds
+/// back, the run goes on, and the heartbeats say so: the processes' `readers_given_up`
+/// counts reach the log once the logger reads again. The logger stays stopped until a
+/// publisher says it gave it up, however fast the machine flies the run.
+#[test]
+fn a_reader_stopped_past_the_lossless_wait_is_given_up_and_counted_in_health() {
+    let dir = tmp_dir("given-up");
+    let file = hexa_tests::stack::paper_sim();
+    let log_path = dir.join("run/log.mcap");
+    let mut run = Command::new(hexa_exe())
+        .args([
+            "run",
+            "--clock",
+            "lockstep",
+            "--quiet",
+            "--no-report",
+            "--out",
+        ])
+        .arg(dir.join("run"))
+        .arg(&file)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("hexa run");
+    let stderr = run.stderr.take().expect("stderr");
+    let (said_tx, said) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in std::io::BufRead::lines(std::io::BufReader::new(stderr)) {
+            let Ok(line) = line else { break };
+            if line.contains("no longer waiting for it") {
+                let _ = said_tx.send(());
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    let file_arg = file.display().to_string();
+    let log_arg = log_path.display().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let logger = loop {
+        let logger = hexa_tests::stack::pid_with_args(&["logger", &log_arg]);
+        let plant = hexa_tests::stack::pid_with_args(&["plant-sim", &file_arg]);
+        if let (Some(l), Some(_)) = (logger, plant) {
+            break l;
+        }
+        assert!(Instant::now() < deadline, "hexa run started no plant");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    std::thread::sleep(Duration::from_millis(100));
+    let signal = |sig: &str| {
+        let ok = Command::new("kill")
+            .args([sig, &logger.to_string()])
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "kill {sig} the logger");
+    };
+    signal("-STOP");
+    let gave_up = said.recv_timeout(Duration::from_secs(60)).is_ok();
+    signal("-CONT");
+    let status = run.wait().expect("hexa run");
+    let stderr = reader.join().expect("stderr reader");
+    assert!(status.success(), "hexa run: {stderr}");
+    assert!(gave_up, "a publisher said it gave its reader up: {stderr}");
+    let log = hexa_log::read_run_logs(&log_path).expect("log");
+    let given_up = log
+        .health
+        .iter()
+        .map(|h| h.readers_given_up)
+        .max()
+        .unwrap_or(0);
+    eprintln!("figure given up: the most readers given up in one heartbeat: {given_up}");
+    assert!(
+        given_up >= 1,
+        "a heartbeat in the log counts the reader given up"
+    );
 }
 
 /// A real-time stack of `file` at `speed` in `domain`, logging into `dir`.

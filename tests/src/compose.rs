@@ -243,7 +243,7 @@ impl Deployment {
         let child = Command::new(crate::hexa_exe())
             .args(["deploy", "up"])
             .args(&self.args)
-            .args(["--exit-with", exit_with])
+            .args(["--exit-with", exit_with, "--no-build"])
             .envs(self.env.iter().map(|(k, v)| (k, v)))
             .stdin(Stdio::null())
             .stdout(log.try_clone().expect("log handle"))

@@ -94,6 +94,7 @@ def samples():
             pid=4242,
             vehicle_mode=VehicleMode.OFFBOARD,
             vehicle_armed=1,
+            readers_given_up=1,
         ),
         Plan(
             stamp_s=12.3,

@@ -8,7 +8,7 @@ import sys
 import time
 import unittest
 
-from hexa_client import COMMAND, OBSTACLES, STATE, Obstacle, ObstacleSet, VehicleState
+from hexa_client import COMMAND, OBSTACLES, SCHEMA_VERSION, STATE, Obstacle, ObstacleSet, VehicleState
 
 try:
     import zenoh  # noqa: F401
@@ -49,7 +49,7 @@ class Bus(unittest.TestCase):
         self.assertTrue(pub.wait_matching(10.0))
         for i in range(50):
             pub.put(VehicleState(stamp_s=0.1 * i, seq=i))
-        pub.put_bytes(b"\x07\x01")  # another version
+        pub.put_bytes(bytes([SCHEMA_VERSION + 1, 0x01]))  # another version
         pub.put_bytes(VehicleState(seq=50).encode()[:-1])  # truncated
         pub.put(VehicleState(seq=53))  # 50 (truncated), 51 and 52 missing
         got = [sub.recv(timeout=10.0) for _ in range(51)]

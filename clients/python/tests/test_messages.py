@@ -89,7 +89,7 @@ class RoundTrips(unittest.TestCase):
 
     def test_only_the_entries_in_use_travel(self):
         empty = ObstacleSet(stamp_s=0.0, wall_ns=0, seq=0)
-        self.assertEqual(empty.encode().hex(), "0603" + "00" * 8 + "00" + "00" + "00")
+        self.assertEqual(empty.encode().hex(), f"{SCHEMA_VERSION:02x}03" + "00" * 8 + "00" + "00" + "00")
         one = ObstacleSet(stamp_s=0.0, wall_ns=0, seq=0, obstacles=[Obstacle(id=1)])
         self.assertEqual(len(one.encode()), len(empty.encode()) + 2 + 7 * 8)
         self.assertEqual(one.count, 1)

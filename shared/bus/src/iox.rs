@@ -263,9 +263,19 @@ impl IoxContext {
     }
 }
 
+/// Subscribers given up by this process's lossless publishers, all topics together
+/// ([`readers_given_up`]).
+static READERS_GIVEN_UP: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// How many subscribers this process's lossless publishers have given up waiting for (each
+/// stayed full for [`LOSSLESS_WAIT`]); a service's heartbeat carries it.
+pub fn readers_given_up() -> u64 {
+    READERS_GIVEN_UP.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// A lossless publisher's patience: it waits for a full subscriber up to [`LOSSLESS_WAIT`],
 /// then gives that subscriber up for good (it no longer waits for it; what it does not read
-/// is discarded for it alone, and the publisher warns once).
+/// is discarded for it alone, the publisher warns once, and [`readers_given_up`] counts it).
 #[derive(Default)]
 struct GivenUp {
     subscribers: std::sync::Mutex<Vec<u128>>,
@@ -283,8 +293,10 @@ impl GivenUp {
             return BackpressureAction::Retry;
         }
         given_up.push(info.receiver_port_id);
+        READERS_GIVEN_UP.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        // On a line of its own: a progress line may be open on the same terminal.
         eprintln!(
-            "hexa-bus: a subscriber stayed full for {:.1} s: no longer waiting for it (its \
+            "\nhexa-bus: a subscriber stayed full for {:.1} s: no longer waiting for it (its \
              samples are dropped from now on)",
             info.elapsed_time.as_secs_f64()
         );

@@ -36,7 +36,7 @@ pub use config::{
 };
 pub use error::BusError;
 pub use fleet::FleetSubscriber;
-pub use iox::{LOSSLESS_WAIT, SweepReport, list_nodes, sweep_dead_nodes};
+pub use iox::{LOSSLESS_WAIT, SweepReport, list_nodes, readers_given_up, sweep_dead_nodes};
 pub use stats::LinkStats;
 pub use topics::{Topic, VehicleId};
 pub use zenoh_backend::{PeerEvent, PeerWatch};

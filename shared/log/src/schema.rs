@@ -54,7 +54,8 @@ pub fn for_topic(topic: TopicName) -> (String, serde_json::Value) {
             "loop_latency_p99_ms": num(), "loop_latency_max_ms": num(),
             "loop_latency_mean_ms": num(), "service": int(),
             "state": int(), "pid": int(), "vehicle_mode": int(), "vehicle_armed": int(),
-            "command_sources": int(), "refused": int(), "clamped": int(), "foreign": int()
+            "command_sources": int(), "refused": int(), "clamped": int(), "foreign": int(),
+            "readers_given_up": int()
         }),
         TopicName::Plan => serde_json::json!({
             "stamp_s": num(), "wall_ns": int(), "seq": int(), "state_seq": int(),

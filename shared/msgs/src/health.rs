@@ -129,6 +129,10 @@ pub struct Health {
     /// Commands from a source other than the one in control, ignored.
     #[serde(default)]
     pub foreign: u64,
+    /// Subscribers this process's lossless publishers gave up waiting for: each stayed full
+    /// for the bus's lossless wait (a stopped or dead reader) and misses what follows.
+    #[serde(default)]
+    pub readers_given_up: u64,
 }
 
 impl Health {
@@ -157,6 +161,7 @@ impl Health {
             refused: 0,
             clamped: 0,
             foreign: 0,
+            readers_given_up: 0,
         }
     }
 

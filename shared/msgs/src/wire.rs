@@ -11,7 +11,7 @@ use serde::de::DeserializeOwned;
 /// plant's control-loop latency. 3: the telemetry carries the margin, the sides tried and the
 /// dead time. 4: the health message carries the vehicle's mode and arming (vehicle link).
 /// 5: the plan message.
-pub const SCHEMA_VERSION: u16 = 6;
+pub const SCHEMA_VERSION: u16 = 7;
 
 /// What every message type provides.
 pub trait Message:

@@ -69,6 +69,7 @@ fn every_message_round_trips() {
         refused: 9,
         clamped: 10,
         foreign: 11,
+        readers_given_up: 12,
     };
     assert_eq!(decode::<Health>(&encode(&h)), Ok(h));
     // Codes outside their domain are refused.

@@ -149,6 +149,10 @@ const HEALTH_COLUMNS: &[(&str, &str)] = &[
         "commands from a source other than the one in control (ignored)",
     ),
     (
+        "readers_given_up",
+        "subscribers this process's lossless publishers gave up waiting for (stopped or dead readers)",
+    ),
+    (
         "loop_latency_samples",
         "plant only: commands whose control-loop latency (state published -> command received) was measured so far; 0 elsewhere",
     ),
@@ -352,6 +356,7 @@ fn health_rows(log: &Log) -> String {
                 &h.refused,
                 &h.clamped,
                 &h.foreign,
+                &h.readers_given_up,
                 &h.loop_latency_samples,
                 &h.loop_latency_p50_ms,
                 &h.loop_latency_p99_ms,

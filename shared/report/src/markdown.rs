@@ -140,7 +140,7 @@ pub fn write_report(run: &Run, dir: &Path) -> Result<Vec<PathBuf>, ReportError> 
     );
     if !run.health.is_empty() {
         md.push_str(
-            "\n## Services\n\nThe last heartbeat of each service process: what its subscriptions received, refused as malformed and missed (gaps, per publisher), what it published, and the vehicle's command gate (refused values, clamped commands, commands from a source not in control).\n\n",
+            "\n## Services\n\nThe last heartbeat of each service process: what its subscriptions received, refused as malformed and missed (gaps, per publisher), what it published, and the vehicle's command gate (refused values, clamped commands, commands from a source not in control), and the readers its lossless publishers gave up waiting for (lockstep runs).\n\n",
         );
         md.push_str(&crate::services::services_table(&run.health));
     }

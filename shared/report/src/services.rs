@@ -25,15 +25,15 @@ pub fn last_heartbeats(health: &[Health]) -> Vec<Health> {
 /// The services table (Markdown) of `health`.
 pub fn services_table(health: &[Health]) -> String {
     let mut md = String::from(
-        "| service | pid | last state | received | malformed | gaps | published | refused | clamped | foreign | command sources |\n\
-         |---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| service | pid | last state | received | malformed | gaps | published | refused | clamped | foreign | command sources | readers given up |\n\
+         |---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for h in last_heartbeats(health) {
         let service = ServiceKind::from_code(h.service).map_or("?".into(), |s| format!("{s:?}"));
         let state = HealthState::from_code(h.state).map_or("?".into(), |s| format!("{s:?}"));
         let _ = writeln!(
             md,
-            "| {service} | {} | {state} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {service} | {} | {state} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             h.pid,
             h.received,
             h.malformed,
@@ -42,7 +42,8 @@ pub fn services_table(health: &[Health]) -> String {
             h.refused,
             h.clamped,
             h.foreign,
-            h.command_sources
+            h.command_sources,
+            h.readers_given_up
         );
     }
     md

@@ -62,6 +62,7 @@ impl Heartbeat {
             malformed: links.iter().map(|l| l.malformed).sum(),
             gaps: links.iter().map(|l| l.gaps).sum(),
             published,
+            readers_given_up: hexa_bus::readers_given_up(),
             ..Health::new(self.service, state, std::process::id(), stamp_s)
         };
         fill(&mut msg);

@@ -630,6 +630,7 @@ class Health(Message):
     refused: int = _f(U64, 0)  #: inputs refused for their values (non-finite, beyond the envelope)
     clamped: int = _f(U64, 0)  #: commands bounded to the envelope (limits, rate limits)
     foreign: int = _f(U64, 0)  #: commands from a source other than the one in control
+    readers_given_up: int = _f(U64, 0)  #: subscribers a lossless publisher stopped waiting for
 
 
 @dataclass

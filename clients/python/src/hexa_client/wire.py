@@ -42,7 +42,7 @@ __all__ = [
 
 #: The wire schema version; a decoder refuses any other (the Rust side's
 #: ``hexa_msgs::SCHEMA_VERSION``).
-SCHEMA_VERSION = 6
+SCHEMA_VERSION = 7
 
 
 class Tag(enum.IntEnum):
